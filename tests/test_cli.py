@@ -1,0 +1,90 @@
+"""The command line: bad input gets one line and no file; a good run writes the file."""
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_cli
+
+SHORT = ["-da_grid_x", 41, "-blister_t_end", 1e-5, "-blister_nsave", 4, "-blister_quiet"]
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["-blister_eps", "0"], "-blister_eps: must be > 0"),
+    (["-blister_eps", "-1"], "-blister_eps: must be > 0"),
+    (["-blister_L", "0"], "-blister_L: must be > 0"),
+    (["-blister_dim", "3"], "-blister_dim: must be 1 or 2"),
+    (["-da_grid_x", "4"], "-da_grid_x: at least 5 nodes"),
+    (["-blister_t_end", "-1"], "-blister_t_end: must be > 0"),
+    (["-blister_epz", "0.1"], "unknown option -blister_epz (did you mean -blister_eps?)"),
+    (["-blister_eps", "abc"], "-blister_eps: expected a number, got 'abc'"),
+    (["-blister_mobility", "harmonic"], "-blister_mobility: expected one of"),
+    (["-options_file", "no/such.opts"], "-options_file: cannot read 'no/such.opts'"),
+])
+def test_bad_input_one_line_no_file(tmp_path, args, needle):
+    out = tmp_path / "out.h5"
+    r = run_cli(*args, "-blister_output", out)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], r.stderr
+    assert "Traceback" not in r.stderr + r.stdout
+    assert not out.exists()
+
+
+def test_output_in_missing_folder(tmp_path):
+    out = tmp_path / "missing" / "out.h5"
+    r = run_cli("-blister_output", out)
+    assert r.returncode == 2
+    assert r.stderr.strip().startswith("tsblister: error: -blister_output: folder")
+    assert not out.parent.exists()
+
+
+def test_bad_input_does_not_overwrite(tmp_path):
+    out = tmp_path / "out.h5"
+    out.write_bytes(b"precious")
+    r = run_cli("-blister_eps", "0", "-blister_output", out)
+    assert r.returncode == 2
+    assert out.read_bytes() == b"precious"
+
+
+def test_help_lists_every_option_with_default():
+    from tsblister.options import OPTIONS
+    r = run_cli("-help")
+    assert r.returncode == 0, r.stderr
+    for o in OPTIONS:
+        assert f"{o.flag} <{o.default}>" in r.stdout
+    assert "-ts_type" in r.stdout  # PETSc's own help follows
+
+
+def test_output_file_layout(tmp_path):
+    out = tmp_path / "run.h5"
+    r = run_cli("-options_file", ROOT / "options/n0.opts", *SHORT, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        d = f["diagnostics"]
+        nt = d["t"].shape[0]
+        assert nt == 5  # t = 0 and 4 save times
+        for name in ("mass", "H", "R", "X"):
+            assert d[name].shape == (nt,)
+        np.testing.assert_allclose(d["t"][-1], 1e-5)
+        assert f["snapshots/h"].shape == (nt, 41)
+        assert f.attrs["status"] == "finished"
+        assert "-blister_t_end 1e-05" in f.attrs["options"]
+        assert f.attrs["petsc_version"] == "3.26.1"
+        assert f["parameters"].attrs["eps"] == 0.01
+        h0 = f["snapshots/h"][0]
+        x = f["grid/x"][:]
+        np.testing.assert_allclose(h0, 0.01 + 1 - np.tanh(50 * x ** 2))
+
+
+def test_output_file_layout_2d(tmp_path):
+    out = tmp_path / "run2d.h5"
+    r = run_cli("-options_file", ROOT / "options/n0_2d.opts", "-da_grid_x", 21, "-da_grid_y", 17,
+                "-blister_t_end", 1e-6, "-blister_nsave", 2, "-blister_quiet", "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        assert f["diagnostics/X"].shape == (3, 2)
+        assert f["snapshots/h"].shape == (3, 17, 21)
+        h0 = f["snapshots/h"][0]
+        x, y = f["grid/x"][:], f["grid/y"][:]
+        np.testing.assert_allclose(h0, 0.01 + 1 - np.tanh(50 * (x[None, :] ** 2 + y[:, None] ** 2)))

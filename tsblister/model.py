@@ -1,0 +1,138 @@
+"""The elastohydrodynamic thin-film equation as a three-field implicit residual.
+
+    h_t = div(m(h) grad p),   psi = lap h,   p = lap psi
+
+on the nodes of a `Grid`: compact second differences for lap, and a conservative flux
+divergence with face fluxes m_f (p_j - p_i)/dx. The face mobility m_f (`mobility`) is
+either the arithmetic mean of h^3 or the entropy mean 2 hi^2 hj^2/(hi + hj).
+
+Pinned boundary (rows written where they belong): h_t = 0 keeps h at its initial value,
+psi = 0, and p equals its inward neighbour (zero normal gradient). The faces between a
+boundary node and its inward neighbour carry no flux, so sum(h dV) changes only by the
+h rows' solver residual. The paper's p = 0 lets mass leak through
+the edge at a rate eps^3 dp/dn; see docs/numerics.md.
+"""
+
+import numpy as np
+
+from .grid import H, PSI, P
+
+
+def mobility(kind):
+    """The face mobility m(hi, hj) ~ h^3 of the given kind."""
+    if kind == "arithmetic":
+        return lambda a, b: 0.5 * (a ** 3 + b ** 3)
+    if kind == "entropy":
+        return lambda a, b: 2.0 * a ** 2 * b ** 2 / (a + b)
+    raise ValueError(kind)
+
+
+def _pair(f, axis, dim):
+    """Values on the two sides of every face along `axis`, interior in the other axes."""
+    lo = [slice(1, -1)] * dim
+    hi = [slice(1, -1)] * dim
+    lo[axis], hi[axis] = slice(0, -1), slice(1, None)
+    return f[tuple(lo)], f[tuple(hi)]
+
+
+def _difference(q, axis):
+    """Difference of face values along `axis`: the node-centred divergence stencil."""
+    hi = [slice(None)] * q.ndim
+    lo = [slice(None)] * q.ndim
+    hi[axis], lo[axis] = slice(1, None), slice(0, -1)
+    return q[tuple(hi)] - q[tuple(lo)]
+
+
+def laplacian(f, spacing):
+    """Compact Laplacian of a ghosted ([ny+2,] nx+2) array on its interior nodes."""
+    dim = f.ndim
+    out = 0.0
+    for axis in range(dim):
+        dx = spacing[dim - 1 - axis]
+        lo, hi = _pair(f, axis, dim)
+        out = out + _difference(hi - lo, axis) / dx ** 2
+    return out
+
+
+def flux_divergence(h, p, spacing, face_mobility, closed_faces=()):
+    """div(m grad p) on interior nodes: sum over axes of the difference of face fluxes.
+
+    `closed_faces` lists (axis, face index) pairs that carry no flux (the boundary).
+    """
+    dim = h.ndim
+    out = 0.0
+    for axis in range(dim):
+        dx = spacing[dim - 1 - axis]
+        h_lo, h_hi = _pair(h, axis, dim)
+        p_lo, p_hi = _pair(p, axis, dim)
+        flux = face_mobility(h_lo, h_hi) * (p_hi - p_lo) / dx
+        for ax, k in closed_faces:
+            if ax == axis:
+                idx = [slice(None)] * dim
+                idx[axis] = k
+                flux[tuple(idx)] = 0.0
+        out = out + _difference(flux, axis) / dx
+    return out
+
+
+class Blister:
+    """Application context: the grid, the parameters and the residual of the model."""
+
+    def __init__(self, grid, params):
+        self.grid = grid
+        self.params = params
+        self.face_mobility = mobility(params["mobility"])
+        self.local = grid.da.createLocalVec()
+        self.boundary = grid.boundary_mask()
+
+    # ----- initial state -----
+    def initial_height(self):
+        p = self.params
+        if p["ic"] == "flat":
+            return np.full(self.grid.owned_shape[:-1], p["h0"])
+        return p["eps"] + 1.0 - np.tanh(50.0 * self.grid.radius2())
+
+    def initial_state(self):
+        U = self.grid.da.createGlobalVec()
+        u = self.grid.owned(U, readonly=False)
+        u[...] = 0.0
+        u[..., H] = self.initial_height()
+        self.make_consistent(U)
+        return U
+
+    def make_consistent(self, U):
+        """Set psi = lap h and p = lap psi (with their boundary rows) from h in U."""
+        g, s = self.grid, self.grid.spacing
+        for field, source in ((PSI, H), (P, PSI)):
+            gh = g.ghosted(U, self.local)
+            u = g.owned(U, readonly=False)
+            u[..., field] = laplacian(gh[..., source], s)
+            if field == PSI:
+                u[self.boundary, PSI] = 0.0
+        if g._boundary:
+            gh = g.ghosted(U, self.local)
+            u = g.owned(U, readonly=False)
+            for own, nb in g._boundary:
+                u[own + (P,)] = gh[nb + (P,)]
+
+    # ----- residual -----
+    def residual(self, gu, udot, f):
+        """F(U, Udot) on the owned nodes from a ghosted state `gu`; writes into `f`."""
+        s = self.grid.spacing
+        core = (slice(1, -1),) * self.grid.dim
+        h, psi, p = gu[..., H], gu[..., PSI], gu[..., P]
+        f[..., H] = udot[..., H] - flux_divergence(h, p, s, self.face_mobility,
+                                                           self.grid.closed_faces)
+        f[..., PSI] = psi[core] - laplacian(h, s)
+        f[..., P] = p[core] - laplacian(psi, s)
+        if self.grid._boundary:
+            f[self.boundary, H] = udot[self.boundary, H]
+            f[self.boundary, PSI] = psi[core][self.boundary]
+            for own, nb in self.grid._boundary:
+                f[own + (P,)] = p[core][own] - gu[nb + (P,)]
+
+    def ifunction(self, ts, t, U, Udot, F):
+        """TS IFunction callback."""
+        g = self.grid
+        gu = g.ghosted(U, self.local)
+        self.residual(gu, g.owned(Udot), g.owned(F, readonly=False))

@@ -1,0 +1,147 @@
+"""The `-blister_` options: one table of name, type, default and help, read from PETSc.
+
+PETSc's options database is the only configuration system. Values are parsed here, in
+Python, so that a bad value or a misspelt name gives one clear line (`InputError`) instead
+of a PETSc traceback.
+"""
+
+import difflib
+import os
+from dataclasses import dataclass
+
+PREFIX = "blister_"
+
+
+class InputError(Exception):
+    """Bad user input: printed as one line, exit status 2, nothing written."""
+
+
+@dataclass(frozen=True)
+class Option:
+    name: str
+    kind: str  # "real", "int", "bool", "string" or "choice"
+    default: object
+    help: str
+    choices: tuple = ()
+    check: object = None  # (predicate, message) on the parsed value
+
+    @property
+    def flag(self):
+        return f"-{PREFIX}{self.name}"
+
+
+def _positive():
+    return (lambda v: v > 0, "must be > 0")
+
+
+def _nonnegative():
+    return (lambda v: v >= 0, "must be >= 0")
+
+
+OPTIONS = (
+    # problem
+    Option("dim", "int", 1, "space dimension", check=(lambda v: v in (1, 2), "must be 1 or 2")),
+    Option("L", "real", 1.0, "half-width of the domain [-L, L]^dim", check=_positive()),
+    Option("eps", "real", 0.01, "pre-wetted film thickness", check=_positive()),
+    Option("ic", "choice", "blister", "initial condition: eps + 1 - tanh(50|x|^2), or a flat film",
+           choices=("blister", "flat")),
+    Option("h0", "real", 1.0, "film thickness of -blister_ic flat", check=_positive()),
+    Option("bc", "choice", "pinned", "boundary: h pinned, psi = 0, zero mass flux; or periodic",
+           choices=("pinned", "periodic")),
+    Option("mobility", "choice", "entropy",
+           "face mobility: entropy 2 hi^2 hj^2/(hi + hj) or arithmetic (hi^3 + hj^3)/2",
+           choices=("entropy", "arithmetic")),
+    # time
+    Option("t_end", "real", 1e-2, "final time", check=_positive()),
+    Option("dt", "real", 1e-8, "initial (deterministic) time step", check=_positive()),
+    # output
+    Option("output", "string", "", "HDF5 output file (empty: no file)"),
+    Option("save", "choice", "log", "spacing of the save times", choices=("log", "linear")),
+    Option("nsave", "int", 40, "number of save times (diagnostics rows)",
+           check=(lambda v: v >= 1, "must be >= 1")),
+    Option("t_save_first", "real", 1e-6, "first save time of -blister_save log",
+           check=_positive()),
+    Option("snapshot_every", "int", 1, "store h at every k-th save time (0: never)",
+           check=_nonnegative()),
+    Option("quiet", "bool", False, "no progress lines"),
+)
+
+BY_NAME = {o.name.lower(): o for o in OPTIONS}
+
+
+def _parse(opt, text):
+    if opt.kind == "bool":
+        t = text.strip().lower()
+        if t in ("", "1", "true", "yes", "on"):
+            return True
+        if t in ("0", "false", "no", "off"):
+            return False
+        raise InputError(f"{opt.flag}: expected true or false, got '{text}'")
+    if opt.kind == "string":
+        return text
+    if opt.kind == "choice":
+        if text not in opt.choices:
+            raise InputError(f"{opt.flag}: expected one of {', '.join(opt.choices)}, got '{text}'")
+        return text
+    try:
+        return int(text) if opt.kind == "int" else float(text)
+    except ValueError:
+        raise InputError(f"{opt.flag}: expected {'an integer' if opt.kind == 'int' else 'a number'}, "
+                         f"got '{text}'") from None
+
+
+def read_options(database):
+    """Return {name: value} for every option of the table; `database` maps name -> text.
+
+    `database` is PETSc.Options().getAll() (keys without the leading dash). Unknown
+    `-blister_` names are an error, with the closest known name as a hint.
+    """
+    given = {}
+    for key, text in database.items():
+        if key.lower().startswith(PREFIX):
+            name = key[len(PREFIX):].lower()
+            if name not in BY_NAME:
+                close = difflib.get_close_matches(name, list(BY_NAME), n=1)
+                hint = f" (did you mean -{PREFIX}{BY_NAME[close[0]].name}?)" if close else ""
+                raise InputError(f"unknown option -{key}{hint}; -help lists the options")
+            given[name] = "" if text is None else str(text)
+    values = {}
+    for key, opt in BY_NAME.items():
+        value = _parse(opt, given[key]) if key in given else opt.default
+        if opt.check is not None and not opt.check[0](value):
+            raise InputError(f"{opt.flag}: {opt.check[1]} (got {value})")
+        values[opt.name] = value
+    return values
+
+
+def check_output_path(path):
+    """Refuse an output path that cannot be written, before anything is created."""
+    if not path:
+        return
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise InputError(f"-{PREFIX}output: folder '{os.path.dirname(path) or '.'}' does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"-{PREFIX}output: folder '{folder}' is not writable")
+    if os.path.isdir(path):
+        raise InputError(f"-{PREFIX}output: '{path}' is a folder")
+
+
+def help_text():
+    """The option table as -help prints it."""
+    lines = ["tsblister options (prefix -blister_):"]
+    for o in OPTIONS:
+        kind = "|".join(o.choices) if o.kind == "choice" else o.kind
+        lines.append(f"  {o.flag} <{o.default}> ({kind}): {o.help}")
+    return "\n".join(lines)
+
+
+def options_files(argv):
+    """Check that every -options_file named on the command line is readable."""
+    for i, arg in enumerate(argv):
+        if arg == "-options_file":
+            if i + 1 >= len(argv):
+                raise InputError("-options_file: no file name given")
+            path = argv[i + 1]
+            if not os.path.isfile(path) or not os.access(path, os.R_OK):
+                raise InputError(f"-options_file: cannot read '{path}'")

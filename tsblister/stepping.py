@@ -9,7 +9,7 @@ Defaults are set here and everything can be overridden from an options file
 - Newton with the plain full step (`-snes_linesearch_type basic`): the default
   backtracking line search stalls on rows of very different scales.
 - Jacobian by finite-difference coloring of the DMDA stencil (no Jacobian is set; SNES
-  colors the DM matrix), LU.
+  colors the DM matrix), LU (`-pc_type redundant` with LU inside on several ranks).
 - A failed Newton solve is retried with a smaller step (TSAdapt), without limit on the
   count; the run stops when the step falls below -ts_adapt_dt_min.
 """
@@ -37,7 +37,9 @@ def make_ts(problem, params):
     snes = ts.getSNES()
     snes.getLineSearch().setType(PETSc.SNESLineSearch.Type.NONE)  # "basic"
     snes.getKSP().setType(PETSc.KSP.Type.PREONLY)
-    snes.getKSP().getPC().setType(PETSc.PC.Type.LU)
+    # PETSc's own LU is serial; on several ranks each rank factors the whole system.
+    parallel = da.comm.getSize() > 1
+    snes.getKSP().getPC().setType(PETSc.PC.Type.REDUNDANT if parallel else PETSc.PC.Type.LU)
     if problem.grid.periodic:
         # The coloring of periodic DMDAs is only right for some node counts; coloring
         # through the assembled matrix structure is right for all.

@@ -19,11 +19,6 @@ def _options_text(PETSc):
     return "\n".join(lines)
 
 
-def _reason_name(PETSc, reason):
-    names = {v: k for k, v in vars(PETSc.TS.ConvergedReason).items() if isinstance(v, int)}
-    return names.get(reason, str(reason))
-
-
 def main(argv):
     from .options import InputError, check_output_path, options_files, read_options
 
@@ -56,22 +51,16 @@ def _run(PETSc, params, rank):
     import petsc4py
 
     from . import __version__
-    from .diagnostics import Diagnostics
-    from .grid import Grid
-    from .model import Blister
+    from .ensemble import run_ensemble
     from .options import help_text
     from .output import Output
-    from .stepping import make_ts
-    from .trackers import SaveTracker
+    from .simulation import RunStopped, Simulation
 
     comm = PETSc.COMM_WORLD
     wants_help = PETSc.Options().hasName("help")
     if wants_help:
         _say(rank, help_text(), sys.stdout)
-    grid = Grid(comm, params["dim"], params["L"], params["bc"],
-                default_nodes=201 if params["dim"] == 1 else 81)
-    problem = Blister(grid, params)
-    ts = make_ts(problem, params)
+    sim = Simulation(comm, params)
     if wants_help:
         return 0
 
@@ -82,28 +71,23 @@ def _run(PETSc, params, rank):
         "mpi_ranks": comm.getSize(),
         "options": _options_text(PETSc),
     }
-    output = Output(params["output"], grid, params, metadata)
-    U = problem.initial_state()
-    tracker = SaveTracker(grid, Diagnostics(grid, params["eps"]), output, params, rank)
+    output = Output(params["output"], sim.grid, params, metadata)
     if not params["quiet"]:
-        sizes = "x".join(str(n) for n in grid.sizes)
-        _say(rank, f"tsblister {__version__}: {grid.dim}D {sizes} nodes dx={grid.spacing[0]:.4g} "
-                   f"bc={params['bc']} mobility={params['mobility']} ts={ts.getType()} "
+        g = sim.grid
+        sizes = "x".join(str(n) for n in g.sizes)
+        _say(rank, f"tsblister {__version__}: {g.dim}D {sizes} nodes dx={g.spacing[0]:.4g} "
+                   f"bc={params['bc']} mobility={params['mobility']} N={params['N']:g} "
+                   f"ts={sim.ts.getType()} realizations={params['realizations']} "
                    f"ranks={comm.getSize()} output={params['output'] or '-'}", sys.stdout)
-    tracker.record(0.0, U)
-    ts.setPostStep(tracker)
     try:
-        ts.solve(U)
+        run_ensemble(sim, output, params["quiet"])
     except KeyboardInterrupt:
-        output.close(f"interrupted at t={ts.getTime():.6e}")
-        _say(rank, f"tsblister: interrupted at t={ts.getTime():.6e}; output kept")
+        output.close(f"interrupted at t={sim.ts.getTime():.6e}")
+        _say(rank, f"tsblister: interrupted at t={sim.ts.getTime():.6e}; output kept")
         return 3
-    reason = ts.getConvergedReason()
-    if reason < 0 or not tracker.done:
-        why = f"stopped at t={ts.getTime():.6e} after {ts.getStepNumber()} steps: " \
-              f"{_reason_name(PETSc, reason)}"
-        output.close(why)
-        _say(rank, f"tsblister: the run could not go on: {why}; output kept")
+    except RunStopped as err:
+        output.close(f"stopped: {err}")
+        _say(rank, f"tsblister: the run could not go on: {err}; output kept")
         return 3
     output.close("finished")
     return 0

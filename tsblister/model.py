@@ -84,6 +84,8 @@ class Blister:
         self.face_mobility = mobility(params["mobility"])
         self.local = grid.da.createLocalVec()
         self.boundary = grid.boundary_mask()
+        self.N = params.get("N", 0.0)
+        self.noise_source = None  # frozen D(sqrt(m_f) xi_f) of the implicit noise scheme
 
     # ----- initial state -----
     def initial_height(self):
@@ -132,7 +134,15 @@ class Blister:
                 f[own + (P,)] = p[core][own] - gu[nb + (P,)]
 
     def ifunction(self, ts, t, U, Udot, F):
-        """TS IFunction callback."""
+        """TS IFunction callback. A state with h <= 0 is outside the model's domain: the
+        residual is NaN, SNES fails, and TS retries the step with a smaller dt."""
         g = self.grid
         gu = g.ghosted(U, self.local)
-        self.residual(gu, g.owned(Udot), g.owned(F, readonly=False))
+        f = g.owned(F, readonly=False)
+        self.residual(gu, g.owned(Udot), f)
+        if self.noise_source is not None:
+            dt = ts.getTimeStep()
+            f[..., H] -= self.N / np.sqrt(g.dV * dt) * self.noise_source
+        h = g.owned(U)[..., H]
+        if h.size and h.min() <= 0.0:
+            f[...] = np.nan

@@ -1,18 +1,26 @@
 """The HDF5 output file: self-describing, written by rank 0, flushed at every save.
 
 Layout
-  /diagnostics/{t, mass, H, R, X}   one row per save time (X: [nt] in 1D, [nt, 2] in 2D)
-  /snapshots/{t, h}                 h: [nt, nx] or [nt, ny, nx], x fastest
+  /diagnostics/{t, mass, H, R, X}   one row per save time (X: [nt] in 1D, [nt, 2] in 2D);
+                                    for an ensemble, the means over the realizations done
+  /interventions/{limited_faces, snes_failures, step_rejections}
+                                    cumulative counts at each row (ensemble: summed)
+  /snapshots/{t, h}                 h: [ns, nx] or [ns, ny, nx], x fastest (ensemble: the
+                                    first realization)
+  /ensemble/{R, H, mass}            [M, nt] per realization, with {R,H,mass}_mean and _sem
+  /ensemble/h_mean                  [ns, ...] mean height at the snapshot times
   /grid/{x, y}                      node coordinates
   attributes: every PETSc option of the run ("options", in options-file form), each
-  -blister_ parameter under /parameters, versions, rank count, and "status"
-  (running, finished, or why the run stopped).
+  -blister_ parameter under /parameters, versions, rank count, "status" (running,
+  finished, or why the run stopped), and for ensembles "realizations_done".
 """
 
 import datetime
 
 import h5py
 import numpy as np
+
+from .trackers import DIAGNOSTICS, INTERVENTIONS
 
 DESCRIPTIONS = {
     "t": "time of the row",
@@ -21,7 +29,16 @@ DESCRIPTIONS = {
     "R": "second-moment radius of (h - eps)_+",
     "X": "centre of mass of (h - eps)_+ (x[, y])",
     "h": "film height at the nodes, x fastest",
+    "limited_faces": "noise face fluxes scaled by the positivity limiter (cumulative)",
+    "snes_failures": "failed Newton solves, retried with a smaller step (cumulative)",
+    "step_rejections": "rejected steps (cumulative)",
 }
+
+
+def _dataset(group, name, shape, **kw):
+    ds = group.create_dataset(name, shape=(0,) + shape, maxshape=(None,) + shape, dtype="f8", **kw)
+    ds.attrs["description"] = DESCRIPTIONS.get(name, name)
+    return ds
 
 
 def _append(ds, row):
@@ -30,8 +47,15 @@ def _append(ds, row):
     ds[n] = row
 
 
+def _replace(group, name, data, description):
+    if name in group:
+        del group[name]
+    group[name] = data
+    group[name].attrs["description"] = description
+
+
 class Output:
-    """Rank 0 writes; the other ranks hold a no-op object with the same methods."""
+    """Rank 0 writes; on the other ranks (or with no path) every method does nothing."""
 
     def __init__(self, path, grid, params, metadata):
         self.file = None
@@ -49,33 +73,67 @@ class Output:
         for name, n, dx in zip("xy", grid.sizes, grid.spacing):
             g[name] = -grid.L + dx * np.arange(n)
         d = f.create_group("diagnostics")
-        shapes = {"t": (), "mass": (), "H": (), "R": (), "X": () if grid.dim == 1 else (2,)}
-        for name, shape in shapes.items():
-            ds = d.create_dataset(name, shape=(0,) + shape, maxshape=(None,) + shape, dtype="f8")
-            ds.attrs["description"] = DESCRIPTIONS[name]
+        _dataset(d, "t", ())
+        for name in DIAGNOSTICS:
+            _dataset(d, name, (2,) if name == "X" and grid.dim == 2 else ())
+        i = f.create_group("interventions")
+        for name in INTERVENTIONS:
+            _dataset(i, name, ())
         s = f.create_group("snapshots")
         field = tuple(reversed(grid.sizes))
-        s.create_dataset("t", shape=(0,), maxshape=(None,), dtype="f8").attrs["description"] = \
-            DESCRIPTIONS["t"]
-        s.create_dataset("h", shape=(0,) + field, maxshape=(None,) + field, dtype="f8",
-                         chunks=(1,) + field).attrs["description"] = DESCRIPTIONS["h"]
+        _dataset(s, "t", ())
+        _dataset(s, "h", field, chunks=(1,) + field)
+        if params["realizations"] > 1:
+            f.create_group("ensemble")
+            f.attrs["realizations_done"] = 0
 
-    def diagnostics(self, t, values):
+    def append_row(self, t, values, h, snapshot):
+        """One save of a single run: diagnostics, interventions and maybe a snapshot."""
         if self.file is None:
             return
-        d = self.file["diagnostics"]
-        _append(d["t"], t)
-        for name, value in values.items():
-            _append(d[name], value)
+        _append(self.file["diagnostics/t"], t)
+        for name in DIAGNOSTICS:
+            _append(self.file["diagnostics"][name], values[name])
+        for name in INTERVENTIONS:
+            _append(self.file["interventions"][name], values[name])
+        if snapshot:
+            _append(self.file["snapshots/t"], t)
+            _append(self.file["snapshots/h"], h)
         self.file.flush()
 
-    def snapshot(self, t, h):
+    def ensemble(self, runs):
+        """Rewrite the ensemble groups from the realizations done (list of tracker results)."""
         if self.file is None:
             return
-        s = self.file["snapshots"]
-        _append(s["t"], t)
-        _append(s["h"], h)
-        self.file.flush()
+        f = self.file
+        m = len(runs)
+        rows = [r["rows"] for r in runs]
+        e = f["ensemble"]
+        for name in ("R", "H", "mass"):
+            stack = np.array([r[name] for r in rows])
+            _replace(e, name, stack, f"{DESCRIPTIONS[name]}, one row per realization")
+            _replace(e, f"{name}_mean", stack.mean(axis=0), f"ensemble mean of {name}")
+            sem = stack.std(axis=0, ddof=1) / np.sqrt(m) if m > 1 else np.full(stack.shape[1], np.nan)
+            _replace(e, f"{name}_sem", sem, f"standard error of the mean of {name}")
+        snaps = np.array([r["snapshots"]["h"] for r in runs])
+        _replace(e, "h_mean", snaps.mean(axis=0), "ensemble mean of h at /snapshots/t")
+        _replace(e, "realization", np.array([r["realization"] for r in runs]),
+                 "index of each realization (row of the [M, nt] datasets)")
+        d = f["diagnostics"]
+        _replace(d, "t", rows[0]["t"], DESCRIPTIONS["t"])
+        for name in DIAGNOSTICS:
+            _replace(d, name, np.mean([r[name] for r in rows], axis=0),
+                     f"ensemble mean of {DESCRIPTIONS[name]}")
+        for name in INTERVENTIONS:
+            _replace(f["interventions"], name, np.sum([r[name] for r in rows], axis=0),
+                     f"{DESCRIPTIONS[name]}, summed over the realizations")
+        if f["snapshots/t"].shape[0] == 0:
+            first = runs[0]["snapshots"]
+            _replace(f["snapshots"], "t", np.array(first["t"]), DESCRIPTIONS["t"])
+            _replace(f["snapshots"], "h", np.array(first["h"]),
+                     f"{DESCRIPTIONS['h']}, realization {runs[0]['realization']}")
+        f.attrs["realizations_done"] = m
+        f.flush()
 
     def close(self, status):
         if self.file is None:

@@ -3,11 +3,14 @@
 Defaults are set here and everything can be overridden from an options file
 (-ts_type, -ts_theta_theta, -ts_bdf_order, -ts_adapt_type, -snes_*, -ksp_*, -pc_*):
 
-- TSBDF, order 2, adaptive (basic controller), error estimate on h only: the psi and p
+- N = 0: TSBDF, order 2, adaptive (basic controller), error estimate on h only: the psi and p
   entries get atol = rtol = 0, which PETSc's weighted norm skips (their scale is many
   orders above h, and they follow from h anyway).
+- N > 0: Crank-Nicolson (TSTHETA, theta 0.5) with the fixed step -blister_dt; BDF and
+  adaptive steps are refused with a message.
 - Newton with the plain full step (`-snes_linesearch_type basic`): the default
-  backtracking line search stalls on rows of very different scales.
+  backtracking line search stalls on rows of very different scales. For the same
+  reason -snes_stol is 0 (convergence by the residual only).
 - Jacobian by finite-difference coloring of the DMDA stencil (no Jacobian is set; SNES
   colors the DM matrix), LU (`-pc_type redundant` with LU inside on several ranks).
 - A failed Newton solve is retried with a smaller step (TSAdapt), without limit on the
@@ -17,6 +20,9 @@ Defaults are set here and everything can be overridden from an options file
 from petsc4py import PETSc
 
 from .grid import H
+from .options import InputError
+
+ONE_STEP = (PETSc.TS.Type.THETA, PETSc.TS.Type.BEULER, PETSc.TS.Type.CN)
 
 
 def make_ts(problem, params):
@@ -24,7 +30,11 @@ def make_ts(problem, params):
     ts = PETSc.TS().create(comm=da.comm)
     ts.setDM(da)
     ts.setProblemType(PETSc.TS.ProblemType.NONLINEAR)
-    ts.setType(PETSc.TS.Type.BDF)
+    noisy = params["N"] > 0
+    ts.setType(PETSc.TS.Type.THETA if noisy else PETSc.TS.Type.BDF)
+    if noisy:
+        ts.setTheta(0.5)
+        fixed_step_for_noise()
     ts.setIFunction(problem.ifunction, da.createGlobalVec())
     ts.setTime(0.0)
     ts.setTimeStep(params["dt"])
@@ -36,6 +46,9 @@ def make_ts(problem, params):
     ts.setTolerances(rtol=1e-4, atol=1e-4)
     snes = ts.getSNES()
     snes.getLineSearch().setType(PETSc.SNESLineSearch.Type.NONE)  # "basic"
+    # No step-size test: |dU| < stol |U| mixes h with p, which is 10^4 to 10^8 times larger,
+    # and declared Newton converged at iteration 0 on noisy states.
+    snes.setTolerances(stol=0.0)
     snes.getKSP().setType(PETSc.KSP.Type.PREONLY)
     # PETSc's own LU is serial; on several ranks each rank factors the whole system.
     parallel = da.comm.getSize() > 1
@@ -47,8 +60,28 @@ def make_ts(problem, params):
         if not opts.hasName("snes_fd_color_use_mat"):
             opts.setValue("snes_fd_color_use_mat", "1")
     ts.setFromOptions()
+    if noisy:
+        check_one_step(ts)
     restrict_tolerances_to_h(ts, da)
     return ts
+
+
+def fixed_step_for_noise():
+    """Noise needs the fixed step -blister_dt: -ts_adapt_type none (petsc4py has no TSAdapt)."""
+    opts = PETSc.Options()
+    if opts.hasName("ts_adapt_type") and opts.getString("ts_adapt_type") != "none":
+        raise InputError(f"-ts_adapt_type {opts.getString('ts_adapt_type')}: noise "
+                         "(-blister_N > 0) needs the fixed step -blister_dt (-ts_adapt_type none)")
+    opts.setValue("ts_adapt_type", "none")
+
+
+def check_one_step(ts):
+    """Noise needs a one-step method (docs/noise.md says why)."""
+    if ts.getType() not in ONE_STEP:
+        raise InputError(f"-ts_type {ts.getType()}: noise (-blister_N > 0) needs a one-step "
+                         "method: TSBDF restarts its history after every noise increment (a "
+                         "backward-Euler half step, then BDF2) and weighs a frozen source by "
+                         "2/3; use -ts_type theta")
 
 
 def restrict_tolerances_to_h(ts, da):
@@ -63,12 +96,3 @@ def restrict_tolerances_to_h(ts, da):
         vectors.append(v)
     ts.setTolerances(rtol=vectors[1], atol=vectors[0])
 
-
-def stepper_name(ts):
-    """A short description such as 'bdf2' or 'theta(0.5)'."""
-    kind = ts.getType()
-    if kind == PETSc.TS.Type.BDF:
-        return f"bdf{PETSc.Options().getInt('ts_bdf_order', 2)}"
-    if kind in (PETSc.TS.Type.THETA, PETSc.TS.Type.BEULER, PETSc.TS.Type.CN):
-        return f"theta({ts.getTheta():g})"
-    return kind

@@ -3,7 +3,9 @@
 A tracker is called after every accepted step with the TS. `SaveTracker` records a row at
 each save time that the step reached or crossed; a crossed time is filled by the
 stepper's own interpolation (TSInterpolate), so saving does not change the step sequence.
-It only reads the solution: opening it writably would restart the stepper.
+With noise the save times are rounded up to whole steps of the fixed dt, so rows are the
+state at a step's end, after its increment. Trackers only read the solution: opening it
+writably would restart the stepper.
 """
 
 import sys
@@ -13,57 +15,87 @@ import numpy as np
 
 from .grid import H
 
+DIAGNOSTICS = ("mass", "H", "R", "X")
+INTERVENTIONS = ("limited_faces", "snes_failures", "step_rejections")
+
 
 def save_times(params):
     """The save times: log- or evenly spaced up to t_end (t = 0 is recorded as well)."""
     t_end, n = params["t_end"], params["nsave"]
     if params["save"] == "linear":
-        return np.linspace(t_end / n, t_end, n)
-    first = min(params["t_save_first"], t_end)
-    return np.geomspace(first, t_end, n) if n > 1 else np.array([t_end])
+        times = np.linspace(t_end / n, t_end, n)
+    else:
+        first = min(params["t_save_first"], t_end)
+        times = np.geomspace(first, t_end, n) if n > 1 else np.array([t_end])
+    if params["N"] > 0:
+        dt = params["dt"]
+        times = np.unique(np.minimum(np.ceil(times / dt - 1e-9) * dt, t_end))
+    return times
 
 
 class SaveTracker:
-    def __init__(self, grid, diagnostics, output, params, comm_rank):
+    """Rows of diagnostics and interventions at the save times, kept and (optionally) written.
+
+    `stream` is an Output to append each row to as it comes (single runs), or None.
+    """
+
+    def __init__(self, grid, diagnostics, params, counters, stream=None, label="",
+                 progress=True):
         self.grid = grid
         self.diagnostics = diagnostics
-        self.output = output
+        self.counters = counters  # () -> {intervention name: cumulative count}
+        self.stream = stream
+        self.label = label
         self.times = save_times(params)
         self.snapshot_every = params["snapshot_every"]
-        self.quiet = params["quiet"] or comm_rank != 0
-        self.next = 0
-        self.rows = 0
+        self.quiet = params["quiet"] or not progress or grid.da.comm.getRank() != 0
         self.work = grid.da.createGlobalVec()
+        self.next = 0
+        self.rows = {k: [] for k in ("t",) + DIAGNOSTICS + INTERVENTIONS}
+        self.snapshots = {"t": [], "h": []}
         self.started = time.perf_counter()
 
     def record(self, t, U, ts=None):
-        values = self.diagnostics(U)
-        self.output.diagnostics(t, values)
-        if self.snapshot_every and self.rows % self.snapshot_every == 0:
+        values = dict(self.diagnostics(U), **self.counters())
+        self.rows["t"].append(t)
+        for key, value in values.items():
+            self.rows[key].append(value)
+        snap = self.snapshot_every and (len(self.rows["t"]) - 1) % self.snapshot_every == 0
+        h = None
+        if snap:
             full = self.grid.natural_gather(U)
-            self.output.snapshot(t, None if full is None else full[..., H])
-        self.rows += 1
+            h = None if full is None else full[..., H]
+            self.snapshots["t"].append(t)
+            self.snapshots["h"].append(h)
+        if self.stream is not None:
+            self.stream.append_row(t, values, h if snap else None, snap)
         if not self.quiet:
-            line = f"t={t:.4e} mass={values['mass']:.10g} H={values['H']:.5g} R={values['R']:.5g}"
+            line = f"{self.label}t={t:.4e} mass={values['mass']:.10g} H={values['H']:.5g} " \
+                   f"R={values['R']:.5g}"
             if ts is not None:
                 line += (f" dt={ts.getTimeStep():.3e} steps={ts.getStepNumber()}"
                          f" newton={ts.getSNESIterations()}")
+            if values["limited_faces"]:
+                line += f" limited={values['limited_faces']}"
             line += f" wall={time.perf_counter() - self.started:.2f}s"
             print(line, file=sys.stdout, flush=True)
-        return values
 
     def __call__(self, ts):
         t = ts.getTime()
         U = ts.getSolution()
         while self.next < len(self.times) and self.times[self.next] <= t * (1 + 1e-12):
-            ts_k = self.times[self.next]
-            if abs(ts_k - t) <= 1e-12 * t:
+            t_save = self.times[self.next]
+            if abs(t_save - t) <= 1e-12 * t:
                 self.record(t, U, ts)
             else:
-                ts.interpolate(ts_k, self.work)
-                self.record(ts_k, self.work, ts)
+                ts.interpolate(t_save, self.work)
+                self.record(t_save, self.work, ts)
             self.next += 1
 
     @property
     def done(self):
         return self.next >= len(self.times)
+
+    def arrays(self):
+        """The rows as numpy arrays."""
+        return {k: np.array(v) for k, v in self.rows.items()}

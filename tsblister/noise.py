@@ -1,0 +1,213 @@
+"""Conservative multiplicative noise N div(h^(3/2) eta), discretized on the faces.
+
+For a step of size dt the increment is
+
+    dh = N sqrt(dt / dV) D( sqrt(m_f) xi_f )
+
+with one standard normal xi_f per face and direction, m_f the face mobility of the state
+the increment starts from (Ito), D the divergence of the deterministic flux (difference of
+the two face values of a node over dx), no noise through the closed boundary faces and no
+change of the pinned boundary nodes. The face sum telescopes: mass is conserved exactly.
+
+Random numbers: Philox4x32-10 (Salmon et al. 2011), evaluated as a pure function of
+(counter = node index, step, realization; key = seed). The face east (north) of node g
+takes normal 0 (1) of counter g, so every rank draws exactly the numbers of its own faces,
+the same for any decomposition, and a restart at step n continues the same stream.
+
+Positivity: a face flux that would take more than `1 - floor` of its donor node's height
+out of it (summed over the donor's outgoing faces) is scaled down, for every outgoing face
+of that donor by the same factor. Mass moves between the two nodes of a face, so the limiter
+conserves mass exactly; each scaled face is counted.
+"""
+
+import numpy as np
+
+from .grid import H
+from .model import _difference, _pair
+
+_M0, _M1 = np.uint64(0xD2511F53), np.uint64(0xCD9E8D57)
+_W0, _W1 = 0x9E3779B9, 0xBB67AE85
+_MASK = np.uint64(0xFFFFFFFF)
+
+
+def philox4x32(counter, key, rounds=10):
+    """Philox4x32 on arrays: counter is 4 uint32 arrays, key 2 ints; returns 4 uint32 arrays."""
+    c0, c1, c2, c3 = (np.asarray(c, dtype=np.uint64) for c in counter)
+    k0, k1 = int(key[0]) & 0xFFFFFFFF, int(key[1]) & 0xFFFFFFFF
+    for _ in range(rounds):
+        p0, p1 = _M0 * c0, _M1 * c2
+        c0, c1, c2, c3 = ((p1 >> np.uint64(32)) ^ c1 ^ np.uint64(k0), p1 & _MASK,
+                          (p0 >> np.uint64(32)) ^ c3 ^ np.uint64(k1), p0 & _MASK)
+        k0, k1 = (k0 + _W0) & 0xFFFFFFFF, (k1 + _W1) & 0xFFFFFFFF
+    return tuple(c.astype(np.uint32) for c in (c0, c1, c2, c3))
+
+
+def standard_normals(seed, realization, step, index):
+    """Two independent N(0, 1) arrays for each node index (Box-Muller on Philox output)."""
+    index = np.asarray(index, dtype=np.uint64)
+    zeros = np.zeros_like(index)
+    counter = (index & _MASK, zeros + np.uint64(step & 0xFFFFFFFF),
+               zeros + np.uint64((step >> 32) & 0xFFFFFFFF), zeros + np.uint64(realization))
+    r = philox4x32(counter, (seed & 0xFFFFFFFF, (seed >> 32) & 0xFFFFFFFF))
+    u1 = (r[0].astype(np.float64) + 0.5) / 2.0 ** 32
+    u2 = (r[1].astype(np.float64) + 0.5) / 2.0 ** 32
+    radius = np.sqrt(-2.0 * np.log(u1))
+    return radius * np.cos(2 * np.pi * u2), radius * np.sin(2 * np.pi * u2)
+
+
+class FaceNoise:
+    """Face noise of a `Blister`: xi per face, the limited increment, intervention counts."""
+
+    def __init__(self, problem, N, seed, floor):
+        self.problem = problem
+        self.grid = grid = problem.grid
+        self.N, self.seed, self.floor = N, seed, floor
+        self.realization = 0
+        self.limited_faces = 0  # faces whose noise flux the positivity limiter scaled
+        self.work = grid.da.createGlobalVec()
+        self.work_local = grid.da.createLocalVec()
+        # Global node index of every ghosted node (padding included), wrapped when periodic.
+        idx = []
+        for (s, e), n in zip(reversed(grid.ranges), reversed(grid.sizes)):
+            i = np.arange(s - 1, e + 1)
+            idx.append(i % n if grid.periodic else np.clip(i, 0, n - 1))
+        if grid.dim == 1:
+            self.node_index = idx[0]
+        else:
+            self.node_index = idx[0][:, None] * grid.sizes[0] + idx[1][None, :]
+        # Faces open to noise (both nodes off the pinned boundary), in the face layout.
+        interior = []
+        for (s, e), n in zip(reversed(grid.ranges), reversed(grid.sizes)):
+            i = np.arange(s - 1, e + 1)
+            interior.append(np.ones(i.size, bool) if grid.periodic else (i > 0) & (i < n - 1))
+        inside = interior[0] if grid.dim == 1 else interior[0][:, None] & interior[1][None, :]
+        self.open_faces = []
+        self._owned_faces = []  # each face counted once: the rank owning its upper node
+        for axis in range(grid.dim):
+            lo, hi = _pair(inside, axis, grid.dim)
+            self.open_faces.append((lo & hi).astype(float))
+            own = [slice(None)] * grid.dim
+            own[axis] = slice(1, None)
+            self._owned_faces.append(tuple(own))
+
+    def normals(self, step):
+        """xi on the faces of each axis, in the face layout of model._pair (axis order y, x)."""
+        z = standard_normals(self.seed, self.realization, step, self.node_index)
+        dim = self.grid.dim
+        out = []
+        for axis in range(dim):
+            component = z[0] if axis == dim - 1 else z[1]  # x faces take normal 0
+            lo, _ = _pair(component, axis, dim)  # a face belongs to its lower node
+            out.append(lo.copy())
+        return out
+
+    def face_fluxes(self, h, step):
+        """sqrt(m_f) xi_f per axis on the ghosted height h; zero on faces that touch the
+        pinned boundary (closed, or between boundary nodes, which never change)."""
+        m = self.problem.face_mobility
+        fluxes = []
+        for axis, xi in enumerate(self.normals(step)):
+            lo, hi = _pair(h, axis, h.ndim)
+            fluxes.append(np.sqrt(np.maximum(m(lo, hi), 0.0)) * xi * self.open_faces[axis])
+        return fluxes
+
+    def scales(self, dt):
+        """Height moved per unit face flux along each numpy axis: N sqrt(dt/dV)/dx."""
+        s = self.grid.spacing
+        dim = self.grid.dim
+        return [self.N * np.sqrt(dt / self.grid.dV) / s[dim - 1 - axis] for axis in range(dim)]
+
+    def limit(self, h_ghost, fluxes, dt):
+        """Scale face fluxes so that no node loses more than (1 - floor) of its height.
+
+        Face k lies between owned nodes k - 1 and k; a positive flux moves mass from the
+        upper node to the lower one. Returns the new fluxes and the number of faces scaled.
+        """
+        dim = self.grid.dim
+        core = (slice(1, -1),) * dim
+        outgoing = np.zeros(h_ghost[core].shape)
+        for axis, (q, c) in enumerate(zip(fluxes, self.scales(dt))):
+            lower = [slice(None)] * dim
+            upper = [slice(None)] * dim
+            lower[axis], upper[axis] = slice(0, -1), slice(1, None)
+            outgoing += np.maximum(c * q, 0.0)[tuple(lower)] + np.maximum(-c * q, 0.0)[tuple(upper)]
+        allowed = (1.0 - self.floor) * h_ghost[core]
+        factor = np.ones_like(outgoing)
+        over = outgoing > allowed
+        factor[over] = allowed[over] / outgoing[over]
+        ghost_factor = self._store_factor(factor)  # collective: every rank calls it
+        limited = 0
+        new = []
+        for axis, q in enumerate(fluxes):
+            f_lo, f_hi = _pair(ghost_factor, axis, dim)
+            donor = np.where(q > 0, f_hi, f_lo)
+            limited += int(np.count_nonzero(donor[self._owned_faces[axis]] < 1.0))
+            new.append(q * donor)
+        return new, limited
+
+    def _store_factor(self, factor):
+        """Share the owned limiter factors with the neighbours; ghosted array back."""
+        w = self.grid.owned(self.work, readonly=False)
+        w[..., H] = factor
+        return self.grid.ghosted(self.work, self.work_local)[..., H]
+
+    def divergence(self, fluxes):
+        """D(q) on the owned nodes, zero on the pinned boundary nodes (before the scales)."""
+        s = self.grid.spacing
+        dim = self.grid.dim
+        out = 0.0
+        for axis, q in enumerate(fluxes):
+            out = out + _difference(q, axis) / s[dim - 1 - axis]
+        out = np.array(out)
+        out[self.problem.boundary] = 0.0
+        return out
+
+    def increment(self, U, step, dt):
+        """dh for a step of size dt starting from the state U (Ito), and the faces limited."""
+        gu = self.grid.ghosted(U, self.problem.local)
+        h = gu[..., H].copy()
+        fluxes = self.face_fluxes(h, step)
+        fluxes, limited = self.limit(h, fluxes, dt)
+        self.limited_faces += limited
+        return self.N * np.sqrt(dt / self.grid.dV) * self.divergence(fluxes)
+
+
+
+class PositivityError(Exception):
+    """h reached zero or below: the run cannot go on."""
+
+
+def make_noise(problem, params):
+    """Factory: the noise of `-blister_noise_scheme` for `problem`.
+
+    Returns (noise, pre_step, post_step): the FaceNoise (its data: seed, realization,
+    intervention count) and the hooks to run before and after each step (None if unused).
+
+    explicit: after each accepted step of size dt, the post-step adds dh (from the state
+      the step produced) and rebuilds psi and p, so the algebraic rows hold again.
+    implicit: before each step, the pre-step freezes D(sqrt(m_f) xi_f) at the start state;
+      the step's residual takes it as the source N D(...)/sqrt(dV dt), so the increment is
+      N sqrt(dt/dV) D(...) whatever dt the step ends up with.
+    """
+    grid = problem.grid
+    noise = FaceNoise(problem, params["N"], params["seed"], params["noise_floor"])
+
+    def post_step(ts):
+        U = ts.getSolution()
+        dt = ts.getTime() - ts.getPrevTime()
+        dh = noise.increment(U, ts.getStepNumber(), dt)
+        u = grid.owned(U, readonly=False)
+        u[..., H] += dh
+        if u[..., H].size and u[..., H].min() <= 0.0:
+            raise PositivityError(f"h <= 0 after the noise increment at t={ts.getTime():.6e}")
+        problem.make_consistent(U)
+
+    def pre_step(ts):
+        U = ts.getSolution()
+        frozen = noise.increment(U, ts.getStepNumber() + 1, ts.getTimeStep())
+        scale = noise.N * np.sqrt(ts.getTimeStep() / grid.dV)
+        problem.noise_source = frozen / scale  # D(limited sqrt(m_f) xi_f)
+
+    if params["noise_scheme"] == "explicit":
+        return noise, None, post_step
+    return noise, pre_step, None

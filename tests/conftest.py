@@ -27,15 +27,17 @@ def run_cli(*args, ranks=1, timeout=600):
 
 @pytest.fixture
 def petsc_options():
-    """Set PETSc options for one test and remove them afterwards."""
+    """Set PETSc options for one test; afterwards the database is as it was before."""
     opts = PETSc.Options()
-    names = []
+    before = opts.getAll()
 
     def setter(**values):
         for key, value in values.items():
             opts[key] = value
-            names.append(key)
 
     yield setter
-    for key in names:
-        opts.delValue(key)
+    for key, value in opts.getAll().items():
+        if key not in before:
+            opts.delValue(key)
+        elif before[key] != value:
+            opts[key] = before[key]

@@ -166,6 +166,9 @@ class FaceNoise:
         """dh for a step of size dt starting from the state U (Ito), and the faces limited."""
         gu = self.grid.ghosted(U, self.problem.local)
         h = gu[..., H].copy()
+        owned = self.grid.owned(U)[..., H]
+        if owned.size and owned.min() <= 0.0:
+            raise PositivityError(f"h <= 0 ({owned.min():.3e}) at the start of step {step}")
         fluxes = self.face_fluxes(h, step)
         fluxes, limited = self.limit(h, fluxes, dt)
         self.limited_faces += limited

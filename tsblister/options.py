@@ -51,6 +51,9 @@ OPTIONS = (
     Option("mobility", "choice", "entropy",
            "face mobility: entropy 2 hi^2 hj^2/(hi + hj) or arithmetic (hi^3 + hj^3)/2",
            choices=("entropy", "arithmetic")),
+    Option("newton_htol", "real", 1e-10,
+           "Newton has converged when max |dh| <= this * max |h| (or by -snes_rtol/-snes_atol)",
+           check=_positive()),
     # noise
     Option("N", "real", 0.0, "noise strength N = sqrt(2 kT L^2/(B h0^2))", check=_nonnegative()),
     Option("noise_scheme", "choice", "implicit",

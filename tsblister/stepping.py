@@ -7,16 +7,23 @@ Defaults are set here and everything can be overridden from an options file
   entries get atol = rtol = 0, which PETSc's weighted norm skips (their scale is many
   orders above h, and they follow from h anyway).
 - N > 0: Crank-Nicolson (TSTHETA, theta 0.5) with the fixed step -blister_dt; BDF and
-  adaptive steps are refused with a message.
+  adaptive steps are refused with a message. Theta steps use the end-point form.
 - Newton with the plain full step (`-snes_linesearch_type basic`): the default
-  backtracking line search stalls on rows of very different scales. For the same
-  reason -snes_stol is 0 (convergence by the residual only).
+  backtracking line search stalls on rows of very different scales. For the same reason
+  the convergence test (`NewtonTest`) replaces PETSc's step test |dU| < stol |U|, which
+  mixes h with p (10^4 to 10^8 times larger) and declared Newton converged at iteration 0
+  on noisy states, by a test on the update of h alone; the residual tests (-snes_rtol,
+  -snes_atol, -snes_max_it) stay as PETSc has them. -snes_stol is set to 0: NEWTONLS also
+  reports SNORM convergence when the line search fails with |dU| < stol |U|, which
+  accepted steps with h <= 0.
 - Jacobian by finite-difference coloring of the DMDA stencil (no Jacobian is set; SNES
   colors the DM matrix), LU (`-pc_type redundant` with LU inside on several ranks).
 - A failed Newton solve is retried with a smaller step (TSAdapt), without limit on the
   count; the run stops when the step falls below -ts_adapt_dt_min.
 """
 
+import numpy as np
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from .grid import H
@@ -35,6 +42,9 @@ def make_ts(problem, params):
     if noisy:
         ts.setTheta(0.5)
         fixed_step_for_noise()
+    # Solve for the end point of a theta step, so the state that is accepted is the one whose
+    # positivity the residual checked (the midpoint form extrapolates 2 X - X0 from it).
+    ts.setThetaEndpoint(True)
     ts.setIFunction(problem.ifunction, da.createGlobalVec())
     ts.setTime(0.0)
     ts.setTimeStep(params["dt"])
@@ -46,8 +56,9 @@ def make_ts(problem, params):
     ts.setTolerances(rtol=1e-4, atol=1e-4)
     snes = ts.getSNES()
     snes.getLineSearch().setType(PETSc.SNESLineSearch.Type.NONE)  # "basic"
-    # No step-size test: |dU| < stol |U| mixes h with p, which is 10^4 to 10^8 times larger,
-    # and declared Newton converged at iteration 0 on noisy states.
+    snes.setConvergenceTest(NewtonTest(da, params["newton_htol"]))
+    # stol must be 0: NEWTONLS declares "CONVERGED_SNORM_RELATIVE" whenever the line search
+    # fails (e.g. a NaN residual from h <= 0) and |dU| < stol |U|, and |U| is dominated by p.
     snes.setTolerances(stol=0.0)
     snes.getKSP().setType(PETSc.KSP.Type.PREONLY)
     # PETSc's own LU is serial; on several ranks each rank factors the whole system.
@@ -96,3 +107,40 @@ def restrict_tolerances_to_h(ts, da):
         vectors.append(v)
     ts.setTolerances(rtol=vectors[1], atol=vectors[0])
 
+
+
+class NewtonTest:
+    """SNES convergence: PETSc's residual tests, or max |dh| <= htol max |h|.
+
+    The residual of the h rows has a round-off floor set by p (|p| up to 10^8 on noisy
+    states), so an absolute residual tolerance is either unreachable or meaningless; the
+    update of h is what the solution is judged by.
+    """
+
+    def __init__(self, da, htol):
+        self.da, self.htol = da, htol
+        self.comm = da.comm.tompi4py()
+        self.fnorm0 = None
+
+    def _max_abs_h(self, vec):
+        a = vec.getArray(readonly=True).reshape(-1, 3)[:, H]
+        return self.comm.allreduce(float(np.abs(a).max()) if a.size else 0.0, op=MPI.MAX)
+
+    def __call__(self, snes, it, norms):
+        _, _, fnorm = norms
+        R = PETSc.SNES.ConvergedReason
+        rtol, atol, _, max_it = snes.getTolerances()
+        if not np.isfinite(fnorm):
+            return R.DIVERGED_FUNCTION_NANORINF
+        if it == 0:
+            self.fnorm0 = fnorm
+            return R.CONVERGED_FNORM_ABS if fnorm <= atol else R.ITERATING
+        if fnorm <= atol:
+            return R.CONVERGED_FNORM_ABS
+        if fnorm <= rtol * self.fnorm0:
+            return R.CONVERGED_FNORM_RELATIVE
+        if self._max_abs_h(snes.getSolutionUpdate()) <= self.htol * self._max_abs_h(snes.getSolution()):
+            return R.CONVERGED_SNORM_RELATIVE
+        if it >= max_it:
+            return R.DIVERGED_MAX_IT
+        return R.ITERATING

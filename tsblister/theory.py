@@ -60,3 +60,47 @@ def fit_power_law(t, y, t_min=None, t_max=None):
     s2 = float(np.sum((z - A @ coef) ** 2)) / max(dof, 1)
     cov = s2 * np.linalg.inv(A.T @ A)
     return float(coef[0]), float(math.sqrt(cov[0, 0]))
+
+
+def discrete_laplacian_symbol(k, spacing):
+    """lambda(k) = sum_j (4/dx_j^2) sin^2(k_j dx_j/2): the compact Laplacian's -symbol."""
+    return sum(4.0 / dx ** 2 * np.sin(kj * dx / 2) ** 2 for kj, dx in zip(k, spacing))
+
+
+def structure_function(lam, h0, N, dt, steps, theta, scheme, S0=0.0):
+    """S(k, t_n) of the linearised discrete scheme about a flat film h0, after n steps.
+
+    Mode amplitude per step: u <- g u + c sigma xi with a = h0^3 lambda^3,
+    g = (1 - (1 - theta) a dt)/(1 + theta a dt), sigma^2 = N^2 h0^3 lambda dt, and
+    c = 1/(1 + theta a dt) when the frozen increment enters the implicit step ("implicit"),
+    c = 1 when it is added after the step and sampled after it ("explicit"). Hence
+    S_n = g^(2n) S0 + c^2 sigma^2 (1 - g^(2n))/(1 - g^2); for theta = 1/2 and "implicit"
+    the stationary value is N^2/(2 lambda^2) exactly, at any dt (physics notes).
+    """
+    lam = np.asarray(lam, dtype=float)
+    a = h0 ** 3 * lam ** 3
+    g = (1 - (1 - theta) * a * dt) / (1 + theta * a * dt)
+    c = 1 / (1 + theta * a * dt) if scheme == "implicit" else np.ones_like(a)
+    sigma2 = N ** 2 * h0 ** 3 * lam * dt
+    g2n = g ** (2 * steps)
+    moving = lam > 0  # the mean (k = 0) neither relaxes nor feels the conservative noise
+    growth = np.divide(1 - g2n, 1 - g ** 2, out=np.zeros_like(a), where=moving)
+    return g2n * S0 + c ** 2 * sigma2 * growth
+
+
+def independent_modes(shape):
+    """Mask of the DFT modes of a real field that are not the conjugate of a kept one."""
+    index = np.indices(shape).reshape(len(shape), -1).T
+    conjugate = (-index) % np.array(shape)
+    keep = [tuple(i) <= tuple(j) for i, j in zip(index, conjugate)]
+    return np.array(keep).reshape(shape)
+
+
+def measured_structure_function(fields, spacing):
+    """(dV/M) |DFT(h - mean h)|^2 of each field in `fields` ([R, ny,] nx arrays)."""
+    fields = np.asarray(fields, dtype=float)
+    dim = len(spacing)
+    axes = tuple(range(1, 1 + dim))
+    dev = fields - fields.mean(axis=axes, keepdims=True)
+    M = np.prod(fields.shape[1:])
+    return float(np.prod(spacing)) / M * np.abs(np.fft.fftn(dev, axes=axes)) ** 2

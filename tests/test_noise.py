@@ -1,0 +1,87 @@
+"""Noise: the random stream, conservation, positivity, and the linear theory of the spectrum."""
+
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from tsblister.noise import philox4x32, standard_normals
+from tsblister.options import read_options
+from tsblister.simulation import Simulation
+from tsblister.theory import (discrete_laplacian_symbol, independent_modes,
+                              measured_structure_function, structure_function)
+
+
+def test_philox_known_answers():
+    """Random123's known-answer vectors for Philox4x32-10."""
+    cases = [((0, 0, 0, 0), (0, 0), (0x6627E8D5, 0xE169C58D, 0xBC57AC4C, 0x9B00DBD8)),
+             ((0xFFFFFFFF,) * 4, (0xFFFFFFFF,) * 2, (0x408F276D, 0x41C83B0E, 0xA20BC7C6, 0x6D5451FD)),
+             ((0x243F6A88, 0x85A308D3, 0x13198A2E, 0x03707344), (0xA4093822, 0x299F31D0),
+              (0xD16CFE09, 0x94FDCCEB, 0x5001E420, 0x24126EA1))]
+    for counter, key, expected in cases:
+        out = philox4x32([np.array([c], dtype=np.uint64) for c in counter], key)
+        assert tuple(int(o[0]) for o in out) == expected
+
+
+def test_normals_are_standard_and_independent():
+    z0, z1 = standard_normals(seed=7, realization=3, step=11, index=np.arange(200000))
+    for z in (z0, z1):
+        assert abs(z.mean()) < 0.01 and abs(z.std() - 1) < 0.01
+    assert abs(np.corrcoef(z0, z1)[0, 1]) < 0.01
+    assert abs(np.corrcoef(z0[:-1], z0[1:])[0, 1]) < 0.01
+    other, _ = standard_normals(seed=7, realization=4, step=11, index=np.arange(200000))
+    assert abs(np.corrcoef(z0, other)[0, 1]) < 0.01
+    again, _ = standard_normals(seed=7, realization=3, step=11, index=np.arange(100, 300))
+    np.testing.assert_array_equal(again, z0[100:300])  # a pure function of the index
+
+
+def simulation(petsc_options, dim, n, **params):
+    petsc_options(da_grid_x=n, da_grid_y=n, ts_type="theta",
+                  ts_theta_theta=params.pop("theta", 0.5))
+    values = {"blister_dim": dim, "blister_quiet": 1, **{f"blister_{k}": v for k, v in params.items()}}
+    return Simulation(PETSc.COMM_WORLD, read_options({k: str(v) for k, v in values.items()}))
+
+
+SPECTRUM_CASES = [
+    # dim, nodes, scheme, theta, realizations
+    (1, 30, "implicit", 0.5, 150),
+    (1, 30, "explicit", 1.0, 150),
+    (2, 15, "implicit", 0.5, 60),
+]
+
+
+@pytest.mark.parametrize("dim, n, scheme, theta, M", SPECTRUM_CASES)
+def test_structure_function_matches_linear_theory(petsc_options, dim, n, scheme, theta, M):
+    """S(k, t) of a flat periodic film with noise against the discrete linear theory,
+    within 3 standard errors at every resolved k (k != 0)."""
+    N, h0, dt, steps = 0.01, 1.0, 4e-5, 50
+    sim = simulation(petsc_options, dim, n, theta=theta, bc="periodic", ic="flat", h0=h0, N=N,
+                     noise_scheme=scheme, dt=dt, t_end=steps * dt, nsave=1, save="linear",
+                     seed=2026)
+    fields = [sim.run(r, progress=False).snapshots["h"][-1] for r in range(M)]
+    spacing = sim.grid.spacing
+    S = measured_structure_function(fields, spacing)  # [M, (ny,) nx]
+    k = np.meshgrid(*[2 * np.pi * np.fft.fftfreq(nk, d) for nk, d in zip(sim.grid.sizes, spacing)],
+                    indexing="xy")
+    lam = discrete_laplacian_symbol(k, spacing)
+    expected = structure_function(lam, h0, N, dt, steps, theta, scheme)
+    # Groups of modes: each distinct lambda in 1D; 10 log-spaced bins of lambda in 2D.
+    # In a group every independent sample S/expected has mean 1 under the theory.
+    moving = (lam > 0) & independent_modes(lam.shape)  # |DFT|^2 at -k repeats k
+    if dim == 1:
+        groups = np.unique(np.round(lam[moving], 6), return_inverse=True)[1]
+    else:
+        edges = np.geomspace(lam[moving].min(), lam[moving].max() * (1 + 1e-12), 11)
+        groups = np.digitize(lam[moving], edges) - 1
+    ratios = S[:, moving] / expected[moving]
+    worst = 0.0
+    for g in np.unique(groups):
+        r = ratios[:, groups == g].ravel()
+        z = (r.mean() - 1) / (r.std(ddof=1) / np.sqrt(r.size))
+        worst = max(worst, abs(z))
+        assert abs(z) <= 3, (g, r.mean(), z)
+    if scheme == "explicit":
+        # The test discriminates: the implicit scheme's theory is far off at the top group.
+        other = structure_function(lam, h0, N, dt, steps, theta, "implicit")[moving]
+        r = (S[:, moving] / other)[:, groups == groups.max()].ravel()
+        assert (r.mean() - 1) / (r.std(ddof=1) / np.sqrt(r.size)) > 10
+    print(f"{dim}D {scheme} theta={theta}: worst deviation {worst:.2f} standard errors")

@@ -83,5 +83,5 @@ def test_structure_function_matches_linear_theory(petsc_options, dim, n, scheme,
         # The test discriminates: the implicit scheme's theory is far off at the top group.
         other = structure_function(lam, h0, N, dt, steps, theta, "implicit")[moving]
         r = (S[:, moving] / other)[:, groups == groups.max()].ravel()
-        assert (r.mean() - 1) / (r.std(ddof=1) / np.sqrt(r.size)) > 10
+        assert r.mean() > 100
     print(f"{dim}D {scheme} theta={theta}: worst deviation {worst:.2f} standard errors")

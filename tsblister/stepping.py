@@ -12,10 +12,10 @@ Defaults are set here and everything can be overridden from an options file
   backtracking line search stalls on rows of very different scales. For the same reason
   the convergence test (`NewtonTest`) replaces PETSc's step test |dU| < stol |U|, which
   mixes h with p (10^4 to 10^8 times larger) and declared Newton converged at iteration 0
-  on noisy states, by a test on the update of h alone; the residual tests (-snes_rtol,
-  -snes_atol, -snes_max_it) stay as PETSc has them. -snes_stol is set to 0: NEWTONLS also
-  reports SNORM convergence when the line search fails with |dU| < stol |U|, which
-  accepted steps with h <= 0.
+  on noisy states, by a test on the update of h alone (-blister_newton_htol), with
+  -snes_atol and -snes_max_it as PETSc has them; -snes_rtol is not used. -snes_stol is
+  0: NEWTONLS also reports SNORM convergence when the line search fails with
+  |dU| < stol |U|, which accepted steps with h <= 0.
 - Jacobian by finite-difference coloring of the DMDA stencil (no Jacobian is set; SNES
   colors the DM matrix), LU (`-pc_type redundant` with LU inside on several ranks).
 - A failed Newton solve is retried with a smaller step (TSAdapt), without limit on the
@@ -110,17 +110,18 @@ def restrict_tolerances_to_h(ts, da):
 
 
 class NewtonTest:
-    """SNES convergence: PETSc's residual tests, or max |dh| <= htol max |h|.
+    """SNES convergence: max |dh| <= htol max |h|, or |F| <= -snes_atol.
 
     The residual of the h rows has a round-off floor set by p (|p| up to 10^8 on noisy
-    states), so an absolute residual tolerance is either unreachable or meaningless; the
-    update of h is what the solution is judged by.
+    states), so an absolute residual tolerance is either unreachable or meaningless, and a
+    relative one (-snes_rtol, not used) is loose where the first residual is large: on noisy
+    states it stopped Newton with h rows unconverged enough to change the mass by 1e-9.
+    The update of h is what the solution is judged by.
     """
 
     def __init__(self, da, htol):
         self.da, self.htol = da, htol
         self.comm = da.comm.tompi4py()
-        self.fnorm0 = None
 
     def _max_abs_h(self, vec):
         a = vec.getArray(readonly=True).reshape(-1, 3)[:, H]
@@ -129,16 +130,13 @@ class NewtonTest:
     def __call__(self, snes, it, norms):
         _, _, fnorm = norms
         R = PETSc.SNES.ConvergedReason
-        rtol, atol, _, max_it = snes.getTolerances()
+        _, atol, _, max_it = snes.getTolerances()
         if not np.isfinite(fnorm):
             return R.DIVERGED_FUNCTION_NANORINF
         if it == 0:
-            self.fnorm0 = fnorm
             return R.CONVERGED_FNORM_ABS if fnorm <= atol else R.ITERATING
         if fnorm <= atol:
             return R.CONVERGED_FNORM_ABS
-        if fnorm <= rtol * self.fnorm0:
-            return R.CONVERGED_FNORM_RELATIVE
         if self._max_abs_h(snes.getSolutionUpdate()) <= self.htol * self._max_abs_h(snes.getSolution()):
             return R.CONVERGED_SNORM_RELATIVE
         if it >= max_it:

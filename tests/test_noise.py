@@ -85,3 +85,93 @@ def test_structure_function_matches_linear_theory(petsc_options, dim, n, scheme,
         r = (S[:, moving] / other)[:, groups == groups.max()].ravel()
         assert r.mean() > 100
     print(f"{dim}D {scheme} theta={theta}: worst deviation {worst:.2f} standard errors")
+
+
+def _h(sim, U):
+    return sim.grid.owned(U)[..., 0].copy()
+
+
+def _one_step(sim, U, t0, step0, dt):
+    """One deterministic step of sim's TS from state U at (t0, step0)."""
+    ts = sim.ts
+    ts.setPreStep(None)
+    ts.setPostStep(None)
+    ts.setTime(t0)
+    ts.setStepNumber(step0)
+    ts.setTimeStep(dt)
+    ts.setMaxTime(t0 + dt)
+    ts.solve(U)
+    assert ts.getStepNumber() == step0 + 1
+
+
+@pytest.mark.parametrize("theta", [1.0, 0.5])
+def test_integrator_keeps_the_post_step_increment(petsc_options, theta):
+    """One and two noisy steps equal deterministic steps plus increments computed by hand."""
+    dt = 1e-8
+    common = dict(theta=theta, N=8, noise_scheme="explicit", dt=dt, nsave=2, save="linear",
+                  seed=5, newton_htol=1e-13)
+    petsc_options(ts_adapt_type="none")
+    noisy = simulation(petsc_options, 1, 41, t_end=2 * dt, **common)
+    tracker = noisy.run(0, progress=False)
+    h_run = [np.asarray(h) for h in tracker.snapshots["h"][1:]]
+    assert noisy.ts.getStepNumber() == 2 and tracker.rows["snes_failures"][-1] == 0
+    hand = simulation(petsc_options, 1, 41, t_end=2 * dt, **dict(common, N=0))
+    U = hand.problem.initial_state()
+    for step in (0, 1):
+        _one_step(hand, U, step * dt, step, dt)
+        dh = noisy.noise.increment(U, step + 1, dt)
+        u = hand.grid.owned(U, readonly=False)
+        u[..., 0] += dh
+        hand.problem.make_consistent(U)
+        assert np.abs(dh).max() > 1e-4  # a real kick, not a no-op
+        np.testing.assert_allclose(_h(hand, U), h_run[step], rtol=0, atol=1e-10, err_msg=f"step {step}")
+
+
+def test_bdf_restart_after_a_jump_is_a_half_step_pair():
+    """u' = -u, dt = 0.1, TSBDF order 2, post-step adds 1: PETSc restarts the history and
+    takes a backward-Euler half step and a BDF2 half step, 0.90630 per step: neither BDF2
+    on the stored history nor backward Euler (0.90909). Hence noise refuses TSBDF."""
+    u = PETSc.Vec().createSeq(1)
+    u.set(1.0)
+    ts = PETSc.TS().create(comm=PETSc.COMM_SELF)
+    ts.setType(PETSc.TS.Type.BDF)
+    ts.setIFunction(lambda ts, t, x, xdot, f: (xdot + x).copy(f), u.duplicate())
+    ts.setIJacobian(lambda ts, t, x, xdot, shift, J, P: (P.zeroEntries(), P.shift(shift + 1.0),
+                                                         P.assemble()),
+                    PETSc.Mat().createDense((1, 1), comm=PETSc.COMM_SELF).setUp())
+    ts.setTimeStep(0.1)
+    ts.setMaxSteps(2)
+    ts.setExactFinalTime(PETSc.TS.ExactFinalTime.MATCHSTEP)
+    ts.setMaxTime(1.0)
+    opts = PETSc.Options()
+    opts["bdftoy_ts_bdf_order"] = 2
+    opts["bdftoy_ts_adapt_type"] = "none"
+    ts.setOptionsPrefix("bdftoy_")
+    ts.setFromOptions()
+    values = []
+
+    def jump(ts):
+        x = ts.getSolution()
+        values.append(x.getArray(readonly=True)[0])
+        x.shift(1.0)
+
+    ts.setPostStep(jump)
+    ts.solve(u)
+    half_pair = (2 / 1.05 - 0.5) / 1.55
+    assert values[0] == pytest.approx(half_pair, rel=1e-10)
+    assert values[1] / (values[0] + 1.0) == pytest.approx(half_pair, rel=1e-10)
+    assert abs(half_pair - 1 / 1.1) > 1e-3
+
+
+def test_noise_refuses_bdf_and_adaptive_steps(tmp_path):
+    from conftest import ROOT, run_cli
+    out = tmp_path / "x.h5"
+    for extra, needle in ((["-ts_type", "bdf"], "-ts_type bdf: noise"),
+                          (["-ts_adapt_type", "basic"], "-ts_adapt_type basic: noise")):
+        args = [a for a in ["-options_file", ROOT / "options/n8.opts"]] + extra
+        if extra[0] == "-ts_adapt_type":
+            args = ["-blister_N", 8] + extra
+        r = run_cli(*args, "-blister_output", out)
+        assert r.returncode == 2 and needle in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+        assert not out.exists()

@@ -84,8 +84,7 @@ class Blister:
         self.face_mobility = mobility(params["mobility"])
         self.local = grid.da.createLocalVec()
         self.boundary = grid.boundary_mask()
-        self.N = params.get("N", 0.0)
-        self.noise_source = None  # frozen D(sqrt(m_f) xi_f) of the implicit noise scheme
+        self.noise_source = None  # frozen dh/dt of the implicit noise scheme, owned nodes
 
     # ----- initial state -----
     def initial_height(self):
@@ -141,8 +140,7 @@ class Blister:
         f = g.owned(F, readonly=False)
         self.residual(gu, g.owned(Udot), f)
         if self.noise_source is not None:
-            dt = ts.getTimeStep()
-            f[..., H] -= self.N / np.sqrt(g.dV * dt) * self.noise_source
+            f[..., H] -= self.noise_source
         h = g.owned(U)[..., H]
         if h.size and h.min() <= 0.0:
             f[...] = np.nan

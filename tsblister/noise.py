@@ -64,6 +64,7 @@ class FaceNoise:
         self.N, self.seed, self.floor = N, seed, floor
         self.realization = 0
         self.limited_faces = 0  # faces whose noise flux the positivity limiter scaled
+        self.frozen_interval = None  # interval whose increment the implicit scheme holds
         self.work = grid.da.createGlobalVec()
         self.work_local = grid.da.createLocalVec()
         # Global node index of every ghosted node (padding included), wrapped when periodic.
@@ -186,31 +187,50 @@ def make_noise(problem, params):
     Returns (noise, pre_step, post_step): the FaceNoise (its data: seed, realization,
     intervention count) and the hooks to run before and after each step (None if unused).
 
-    explicit: after each accepted step of size dt, the post-step adds dh (from the state
-      the step produced) and rebuilds psi and p, so the algebraic rows hold again.
-    implicit: before each step, the pre-step freezes D(sqrt(m_f) xi_f) at the start state;
-      the step's residual takes it as the source N D(...)/sqrt(dV dt), so the increment is
-      N sqrt(dt/dV) D(...) whatever dt the step ends up with.
+    Noise lives on the fixed intervals [n dt, (n + 1) dt) of dt = -blister_dt: interval n
+    draws stream index n + 1. When Newton fails, TS may subdivide an interval; the noise of
+    the interval is the same whatever the subdivision, so the realization does not depend
+    on the solver (nor on the rank count, nor on a restart).
+
+    implicit: on entering an interval, the pre-step freezes D(sqrt(m_f) xi_f) at the state
+      there; every step inside takes the source N D(...)/sqrt(dV dt), so that the interval
+      receives N sqrt(dt/dV) D(...) in all.
+    explicit: at the end of an interval, the post-step adds dh (from the state the step
+      produced) and rebuilds psi and p, so the algebraic rows hold again.
     """
     grid = problem.grid
+    dt = params["dt"]
     noise = FaceNoise(problem, params["N"], params["seed"], params["noise_floor"])
 
     def post_step(ts):
+        t = ts.getTime()
+        n = round(t / dt)
+        if abs(t / dt - n) > 1e-6:
+            return  # inside an interval that TS subdivided
+        dh = noise.increment(ts.getSolution(), n, dt)
         U = ts.getSolution()
-        dt = ts.getTime() - ts.getPrevTime()
-        dh = noise.increment(U, ts.getStepNumber(), dt)
         u = grid.owned(U, readonly=False)
         u[..., H] += dh
         if u[..., H].size and u[..., H].min() <= 0.0:
-            raise PositivityError(f"h <= 0 after the noise increment at t={ts.getTime():.6e}")
+            raise PositivityError(f"h <= 0 after the noise increment at t={t:.6e}")
         problem.make_consistent(U)
 
     def pre_step(ts):
-        U = ts.getSolution()
-        frozen = noise.increment(U, ts.getStepNumber() + 1, ts.getTimeStep())
-        scale = noise.N * np.sqrt(ts.getTimeStep() / grid.dV)
-        problem.noise_source = frozen / scale  # D(limited sqrt(m_f) xi_f)
+        n = interval(ts.getTime(), dt)
+        if noise.frozen_interval != n:
+            noise.frozen_interval = n
+            problem.noise_source = noise.increment(ts.getSolution(), n + 1, dt) / dt
 
     if params["noise_scheme"] == "explicit":
         return noise, None, post_step
     return noise, pre_step, None
+
+
+def interval(t, dt):
+    """Index of the noise interval [n dt, (n + 1) dt) that holds t."""
+    return int(np.floor(t / dt + 1e-6))
+
+
+def next_step(t, dt):
+    """The step that ends at the next interval boundary (at most dt)."""
+    return (interval(t, dt) + 1) * dt - t

@@ -1,11 +1,13 @@
 """One simulation: options -> problem -> TS -> hooks; runs one realization at a time."""
 
+import math
+
 from mpi4py import MPI
 
 from .diagnostics import Diagnostics
 from .grid import Grid
 from .model import Blister
-from .noise import PositivityError, make_noise
+from .noise import PositivityError, make_noise, next_step
 from .stepping import make_ts
 from .trackers import SaveTracker
 
@@ -44,11 +46,12 @@ class Simulation:
         if self.noise is not None:
             self.noise.realization = realization
             self.noise.limited_faces = 0
+            self.noise.frozen_interval = None
         self.problem.noise_source = None
         ts.setTime(0.0)
         ts.setStepNumber(0)
         ts.setTimeStep(p["dt"])
-        ts.setMaxTime(p["t_end"])
+        ts.setMaxTime(end_time(p))
         self._counts0 = (ts.getSNESFailures(), ts.getStepRejections())
         tracker = SaveTracker(self.grid, self.diagnostics, p, self.counters, stream, label,
                               progress)
@@ -57,8 +60,8 @@ class Simulation:
         def post_step(ts):
             if self.post_noise is not None:
                 self.post_noise(ts)
-            if p["N"] > 0:
-                ts.setTimeStep(p["dt"])  # back to the fixed step after a retried solve
+            if p["N"] > 0:  # on to the next interval boundary after a subdivided one
+                ts.setTimeStep(next_step(ts.getTime(), p["dt"]))
             tracker(ts)
 
         ts.setPreStep(self.pre_step)
@@ -72,6 +75,13 @@ class Simulation:
             raise RunStopped(f"realization {realization} stopped at t={ts.getTime():.6e} after "
                              f"{ts.getStepNumber()} steps: {_reason_name(reason)}")
         return tracker
+
+
+def end_time(params):
+    """t_end, rounded up to whole noise intervals when N > 0."""
+    if params["N"] > 0:
+        return math.ceil(params["t_end"] / params["dt"] - 1e-9) * params["dt"]
+    return params["t_end"]
 
 
 def _reason_name(reason):

@@ -8,6 +8,7 @@ Defaults are set here and everything can be overridden from an options file
   orders above h, and they follow from h anyway).
 - N > 0: Crank-Nicolson (TSTHETA, theta 0.5) with the fixed step -blister_dt; BDF and
   adaptive steps are refused with a message. Theta steps use the end-point form.
+  (Deterministic theta runs keep PETSc's midpoint form.)
 - Newton with the plain full step (`-snes_linesearch_type basic`): the default
   backtracking line search stalls on rows of very different scales. For the same reason
   the convergence test (`NewtonTest`) replaces PETSc's step test |dU| < stol |U|, which
@@ -42,9 +43,6 @@ def make_ts(problem, params):
     if noisy:
         ts.setTheta(0.5)
         fixed_step_for_noise()
-    # Solve for the end point of a theta step, so the state that is accepted is the one whose
-    # positivity the residual checked (the midpoint form extrapolates 2 X - X0 from it).
-    ts.setThetaEndpoint(True)
     ts.setIFunction(problem.ifunction, da.createGlobalVec())
     ts.setTime(0.0)
     ts.setTimeStep(params["dt"])
@@ -71,6 +69,12 @@ def make_ts(problem, params):
         if not opts.hasName("snes_fd_color_use_mat"):
             opts.setValue("snes_fd_color_use_mat", "1")
     ts.setFromOptions()
+    if noisy and ts.getType() in ONE_STEP and not PETSc.Options().hasName("ts_theta_endpoint"):
+        # With noise, solve for the end point of a theta step, so that the accepted state is
+        # the one whose positivity the residual checked (the midpoint form extrapolates
+        # 2 X - X0 from it). Deterministic runs keep the midpoint form: its adaptive error
+        # estimate is sharper (H within 4e-5 against 4e-3 of a tight run, options/n0.opts).
+        ts.setThetaEndpoint(True)
     if noisy:
         check_one_step(ts)
     restrict_tolerances_to_h(ts, da)

@@ -20,7 +20,8 @@ INTERVENTIONS = ("limited_faces", "snes_failures", "step_rejections")
 
 
 def save_times(params):
-    """The save times: log- or evenly spaced up to t_end (t = 0 is recorded as well)."""
+    """The save times: log- or evenly spaced up to t_end (t = 0 is recorded as well); with
+    noise, rounded up to whole intervals of dt, as t_end is."""
     t_end, n = params["t_end"], params["nsave"]
     if params["save"] == "linear":
         times = np.linspace(t_end / n, t_end, n)
@@ -29,7 +30,7 @@ def save_times(params):
         times = np.geomspace(first, t_end, n) if n > 1 else np.array([t_end])
     if params["N"] > 0:
         dt = params["dt"]
-        times = np.unique(np.minimum(np.ceil(times / dt - 1e-9) * dt, t_end))
+        times = np.unique(np.ceil(times / dt - 1e-9) * dt)
     return times
 
 

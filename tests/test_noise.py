@@ -110,7 +110,7 @@ def test_integrator_keeps_the_post_step_increment(petsc_options, theta):
     dt = 1e-8
     common = dict(theta=theta, N=8, noise_scheme="explicit", dt=dt, nsave=2, save="linear",
                   seed=5, newton_htol=1e-13)
-    petsc_options(ts_adapt_type="none")
+    petsc_options(ts_adapt_type="none", ts_theta_endpoint=1)  # the noisy run's defaults
     noisy = simulation(petsc_options, 1, 41, t_end=2 * dt, **common)
     tracker = noisy.run(0, progress=False)
     h_run = [np.asarray(h) for h in tracker.snapshots["h"][1:]]

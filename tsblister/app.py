@@ -4,6 +4,7 @@ Exit status: 0 finished (or -help), 2 bad input (one line, nothing written), 3 t
 could not go on (it says why; the output keeps every row written so far).
 """
 
+import os
 import sys
 
 
@@ -41,20 +42,21 @@ def main(argv):
             if key.startswith("blister_"):
                 database.getString(key)  # mark as used for -options_left
         check_output_path(params["output"])
-        return _run(PETSc, params, rank)
+        return _run(PETSc, params, rank, InputError)
     except InputError as err:
         _say(rank, f"tsblister: error: {err}")
         return 2
 
 
-def _run(PETSc, params, rank):
+def _run(PETSc, params, rank, InputError):
     import petsc4py
 
     from . import __version__
+    from . import checkpoint
     from .ensemble import run_ensemble
     from .options import help_text
     from .output import Output
-    from .simulation import RunStopped, Simulation
+    from .simulation import Interrupted, RunStopped, Simulation, catch_signals
 
     comm = PETSc.COMM_WORLD
     wants_help = PETSc.Options().hasName("help")
@@ -63,28 +65,39 @@ def _run(PETSc, params, rank):
     sim = Simulation(comm, params)
     if wants_help:
         return 0
+    resume = None
+    if params["restart"]:
+        resume = checkpoint.read(params["restart"], sim)
+        if params["output"] and rank == 0 and not os.path.isfile(params["output"]):
+            raise InputError(f"-blister_output: '{params['output']}' is missing; a restart "
+                             "continues the output of the checkpointed run")
 
+    options_text = _options_text(PETSc)
     metadata = {
         "tsblister_version": __version__,
         "petsc_version": "%d.%d.%d" % PETSc.Sys.getVersion(),
         "petsc4py_version": petsc4py.__version__,
         "mpi_ranks": comm.getSize(),
-        "options": _options_text(PETSc),
+        "options": options_text,
     }
-    output = Output(params["output"], sim.grid, params, metadata)
+    output = Output(params["output"], sim.grid, params, metadata,
+                    resume_rows=None if resume is None else resume["output_rows"])
     if not params["quiet"]:
         g = sim.grid
         sizes = "x".join(str(n) for n in g.sizes)
+        start = "" if resume is None else f" restart=t:{resume['t']:.6e}"
         _say(rank, f"tsblister {__version__}: {g.dim}D {sizes} nodes dx={g.spacing[0]:.4g} "
                    f"bc={params['bc']} mobility={params['mobility']} N={params['N']:g} "
                    f"ts={sim.ts.getType()} realizations={params['realizations']} "
-                   f"ranks={comm.getSize()} output={params['output'] or '-'}", sys.stdout)
+                   f"ranks={comm.getSize()} output={params['output'] or '-'}{start}", sys.stdout)
+    catch_signals()
     try:
-        run_ensemble(sim, output, params["quiet"])
-    except KeyboardInterrupt:
-        output.close(f"interrupted at t={sim.ts.getTime():.6e}")
-        _say(rank, f"tsblister: interrupted at t={sim.ts.getTime():.6e}; output kept")
-        return 3
+        run_ensemble(sim, output, params, options_text, resume)
+    except Interrupted as err:
+        saved = f"; checkpoint {params['checkpoint']}" if params["checkpoint"] else ""
+        output.close(f"interrupted: {err}{saved}")
+        _say(rank, f"tsblister: {err}{saved}; output kept")
+        return 3 if err.signalled else 0
     except RunStopped as err:
         output.close(f"stopped: {err}")
         _say(rank, f"tsblister: the run could not go on: {err}; output kept")

@@ -1,28 +1,63 @@
-"""Ensembles: realizations first..first+M-1, each its own random stream, one after another."""
+"""Ensembles: realizations first..first+M-1, each its own random stream, one after another,
+with checkpoints and restarts."""
 
 import sys
 import time
 
+from . import checkpoint as ckpt
 
-def run_ensemble(sim, output, quiet):
-    """Run the realizations of `sim`; write each to `output` as it completes."""
-    p = sim.params
-    m, first = p["realizations"], p["realization_first"]
+
+class Checkpoints:
+    """When to write a checkpoint: every K steps and/or S seconds, and when forced."""
+
+    def __init__(self, sim, params, output, runs, options_text):
+        self.sim, self.output, self.runs = sim, output, runs
+        self.path = params["checkpoint"]
+        self.steps, self.seconds = params["checkpoint_steps"], params["checkpoint_seconds"]
+        self.options_text = options_text
+        self.last_step = None
+        self.last_time = time.monotonic()
+        self.comm = sim.grid.da.comm.tompi4py()
+
+    def __call__(self, ts, tracker, force=False):
+        if not self.path:
+            return
+        step = ts.getStepNumber()
+        if self.last_step is None:
+            self.last_step = step
+        due = force or (self.steps and step - self.last_step >= self.steps)
+        if self.seconds and not due:  # rank 0's clock decides, for every rank alike
+            due = self.comm.bcast(time.monotonic() - self.last_time >= self.seconds, root=0)
+        if not due:
+            return
+        ckpt.write(self.path, self.sim, ts, tracker, self.runs, self.output.rows(),
+                   self.options_text)
+        self.last_step, self.last_time = step, time.monotonic()
+        if self.sim.params["N"] == 0:
+            ts.restartStep()  # the run that continues from here restarts its history here too
+
+
+def run_ensemble(sim, output, params, options_text, resume=None):
+    """Run the realizations of `sim` (continuing `resume`); write each as it completes."""
+    m, first = params["realizations"], params["realization_first"]
     rank0 = sim.grid.da.comm.getRank() == 0
-    if m == 1:
-        sim.run(first, stream=output)
-        return
-    runs = []
+    runs = [] if resume is None else list(resume["runs"])
+    checkpoints = Checkpoints(sim, params, output, runs, options_text)
     started = time.perf_counter()
-    for k in range(m):
+    done_before = len(runs)
+    for k in range(len(runs), m):
         r = first + k
-        tracker = sim.run(r, progress=False)
+        state = resume if resume is not None and resume["realization"] == r else None
+        tracker = sim.run(r, stream=output if m == 1 else None, progress=m == 1,
+                          resume=state, checkpoint=checkpoints)
+        if m == 1:
+            return
         runs.append({"realization": r, "rows": tracker.arrays(), "snapshots": tracker.snapshots})
         output.ensemble(runs)
-        if rank0 and not quiet:
+        if rank0 and not params["quiet"]:
             wall = time.perf_counter() - started
-            left = wall / (k + 1) * (m - k - 1)
+            left = wall / (k + 1 - done_before) * (m - k - 1)
             rows = tracker.rows
             print(f"realization {r} done ({k + 1}/{m}): R(t_end)={rows['R'][-1]:.5g} "
-                  f"H(t_end)={rows['H'][-1]:.5g} limited={rows['limited_faces'][-1]} "
+                  f"H(t_end)={rows['H'][-1]:.5g} limited={rows['limited_faces'][-1]:.0f} "
                   f"wall={wall:.1f}s left~{left:.0f}s", file=sys.stdout, flush=True)

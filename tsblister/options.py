@@ -81,6 +81,16 @@ OPTIONS = (
     Option("snapshot_every", "int", 1, "store h at every k-th save time (0: never)",
            check=_nonnegative()),
     Option("quiet", "bool", False, "no progress lines"),
+    # checkpoints
+    Option("checkpoint", "string", "", "checkpoint file, rewritten atomically (empty: none)"),
+    Option("checkpoint_steps", "int", 1000, "write the checkpoint every this many steps (0: never)",
+           check=_nonnegative()),
+    Option("checkpoint_seconds", "real", 600.0,
+           "... and at least every this many seconds of wall time (0: never)", check=_nonnegative()),
+    Option("restart", "string", "", "continue the run saved in this checkpoint file"),
+    Option("stop_at", "real", 0.0,
+           "stop at this time with a checkpoint, keeping the schedule of t_end (0: run to t_end)",
+           check=_nonnegative()),
 )
 
 BY_NAME = {o.name.lower(): o for o in OPTIONS}

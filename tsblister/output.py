@@ -57,9 +57,12 @@ def _replace(group, name, data, description):
 class Output:
     """Rank 0 writes; on the other ranks (or with no path) every method does nothing."""
 
-    def __init__(self, path, grid, params, metadata):
+    def __init__(self, path, grid, params, metadata, resume_rows=None):
         self.file = None
         if not path or grid.da.comm.getRank() != 0:
+            return
+        if resume_rows is not None:
+            self._continue(path, resume_rows)
             return
         f = self.file = h5py.File(path, "w")
         for key, value in metadata.items():
@@ -86,6 +89,25 @@ class Output:
         if params["realizations"] > 1:
             f.create_group("ensemble")
             f.attrs["realizations_done"] = 0
+
+    def _continue(self, path, rows):
+        """Reopen the output of a checkpointed run and cut it back to the checkpoint."""
+        f = self.file = h5py.File(path, "r+")
+        n_diag, n_snap = rows
+        for group in ("diagnostics", "interventions"):
+            for ds in f[group].values():
+                ds.resize(n_diag, axis=0)
+        for ds in f["snapshots"].values():
+            ds.resize(n_snap, axis=0)
+        f.attrs["status"] = "running"
+        f.attrs["restarts"] = f.attrs.get("restarts", 0) + 1
+        f.flush()
+
+    def rows(self):
+        """(diagnostics rows, snapshot rows) written so far (rank 0; zeros elsewhere)."""
+        if self.file is None:
+            return (0, 0)
+        return (self.file["diagnostics/t"].shape[0], self.file["snapshots/t"].shape[0])
 
     def append_row(self, t, values, h, snapshot):
         """One save of a single run: diagnostics, interventions and maybe a snapshot."""

@@ -1,9 +1,11 @@
 """One simulation: options -> problem -> TS -> hooks; runs one realization at a time."""
 
 import math
+import signal
 
 from mpi4py import MPI
 
+from .checkpoint import scatter_state
 from .diagnostics import Diagnostics
 from .grid import Grid
 from .model import Blister
@@ -14,6 +16,25 @@ from .trackers import SaveTracker
 
 class RunStopped(Exception):
     """The run could not go on; the message says where and why."""
+
+
+class Interrupted(Exception):
+    """A signal or -blister_stop_at ended the run after a checkpoint (if one was asked for)."""
+
+    def __init__(self, message, signalled):
+        super().__init__(message)
+        self.signalled = signalled
+
+
+_SIGNAL = {"number": 0}
+
+
+def catch_signals():
+    """SIGTERM and SIGINT (a wall-time limit, Ctrl-C) end the run at the next step end."""
+    def handler(number, frame):
+        _SIGNAL["number"] = number
+    for number in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(number, handler)
 
 
 class Simulation:
@@ -27,49 +48,86 @@ class Simulation:
         self.noise, self.pre_step, self.post_noise = (None, None, None)
         if params["N"] > 0:
             self.noise, self.pre_step, self.post_noise = make_noise(self.problem, params)
+        self.realization = 0
         self._counts0 = (0, 0)
+        self._mpi = self.grid.da.comm.tompi4py()
 
     def counters(self):
         """Cumulative interventions of the current realization, summed over ranks."""
         ts = self.ts
         limited = 0
         if self.noise is not None:
-            limited = self.grid.da.comm.tompi4py().allreduce(self.noise.limited_faces, op=MPI.SUM)
+            limited = self._mpi.allreduce(self.noise.limited_faces, op=MPI.SUM)
         return {"limited_faces": limited,
                 "snes_failures": ts.getSNESFailures() - self._counts0[0],
                 "step_rejections": ts.getStepRejections() - self._counts0[1]}
 
-    def run(self, realization=0, stream=None, label="", progress=True):
-        """Integrate realization `realization` from t = 0 to t_end; returns its tracker."""
+    def run(self, realization=0, stream=None, progress=True, resume=None, checkpoint=None):
+        """Integrate one realization to t_end; returns its tracker.
+
+        resume: a checkpoint state (checkpoint.read) to continue from; checkpoint: a callable
+        (ts, tracker, force) that writes one when it is due (or when forced).
+        """
         p, ts = self.params, self.ts
+        self.realization = realization
         U = self.problem.initial_state()
+        self.problem.noise_source = None
+        tracker = SaveTracker(self.grid, self.diagnostics, p, self.counters, stream,
+                              progress=progress)
+        counted = (0, 0)
+        if resume is None:
+            t0, step0, dt0 = 0.0, 0, p["dt"]
+        else:
+            scatter_state(self, resume["U"], U)
+            t0, step0, dt0 = resume["t"], resume["step"], resume["dt"]
+            tracker.restore(resume["tracker"])
+            counted = tuple(resume["counters"][k] for k in ("snes_failures", "step_rejections"))
         if self.noise is not None:
             self.noise.realization = realization
-            self.noise.limited_faces = 0
             self.noise.frozen_interval = None
-        self.problem.noise_source = None
-        ts.setTime(0.0)
-        ts.setStepNumber(0)
-        ts.setTimeStep(p["dt"])
+            self.noise.limited_faces = 0
+            if resume is not None:  # each rank holds a share; rank 0 carries the total
+                self.noise.limited_faces = resume["counters"]["limited_faces"] \
+                    if self._mpi.rank == 0 else 0
+        ts.setTime(t0)
+        ts.setStepNumber(step0)
+        ts.setTimeStep(dt0)
         ts.setMaxTime(end_time(p))
-        self._counts0 = (ts.getSNESFailures(), ts.getStepRejections())
-        tracker = SaveTracker(self.grid, self.diagnostics, p, self.counters, stream, label,
-                              progress)
-        tracker.record(0.0, U)
+        self._counts0 = (ts.getSNESFailures() - counted[0], ts.getStepRejections() - counted[1])
+        if resume is None:
+            tracker.record(0.0, U)
+        stop_at = p["stop_at"]
 
         def post_step(ts):
             if self.post_noise is not None:
                 self.post_noise(ts)
+            t = ts.getTime()
             if p["N"] > 0:  # on to the next interval boundary after a subdivided one
-                ts.setTimeStep(next_step(ts.getTime(), p["dt"]))
+                ts.setTimeStep(next_step(t, p["dt"]))
             tracker(ts)
+            boundary = p["N"] == 0 or abs(t / p["dt"] - round(t / p["dt"])) < 1e-6
+            if not boundary:
+                return
+            signalled = self._mpi.allreduce(_SIGNAL["number"], op=MPI.MAX)
+            stop = signalled or (stop_at > 0 and t >= stop_at * (1 - 1e-12))
+            if checkpoint is not None:
+                checkpoint(ts, tracker, force=bool(stop))
+            if stop:
+                why = f"signal {signalled}" if signalled else f"-blister_stop_at {stop_at:g}"
+                raise Interrupted(f"realization {realization} stopped at t={t:.6e} "
+                                  f"after {ts.getStepNumber()} steps ({why})", bool(signalled))
 
         ts.setPreStep(self.pre_step)
         ts.setPostStep(post_step)
         try:
             ts.solve(U)
-        except PositivityError as err:
-            raise RunStopped(f"realization {realization}: {err}") from None
+        except Exception as err:  # a hook's exception reaches us as the cause of a PETSc.Error
+            cause = err.__cause__ if err.__cause__ is not None else err
+            if isinstance(cause, PositivityError):
+                raise RunStopped(f"realization {realization}: {cause}") from None
+            if isinstance(cause, (Interrupted, KeyboardInterrupt)):
+                raise cause from None
+            raise
         reason = ts.getConvergedReason()
         if reason < 0 or not tracker.done:
             raise RunStopped(f"realization {realization} stopped at t={ts.getTime():.6e} after "

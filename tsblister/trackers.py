@@ -93,6 +93,14 @@ class SaveTracker:
                 self.record(t_save, self.work, ts)
             self.next += 1
 
+    def restore(self, state):
+        """Continue from a checkpointed tracker state (checkpoint.read)."""
+        self.next = state["next"]
+        self.rows = {k: list(v) for k, v in state["rows"].items()}
+        self.snapshots = {"t": list(state["snapshots"]["t"]),
+                          "h": [None if self.stream is None and h is None else h
+                                for h in state["snapshots"]["h"]]}
+
     @property
     def done(self):
         return self.next >= len(self.times)

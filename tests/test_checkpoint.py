@@ -1,0 +1,132 @@
+"""Checkpoints and restarts: exact continuation, kills, signals, and refused checkpoints."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import BIN, ROOT, run_cli
+
+NOISY = ["-options_file", ROOT / "options/n8.opts", "-da_grid_x", 41, "-blister_realizations", 1,
+         "-blister_t_end", 4e-4, "-blister_nsave", 8, "-blister_save", "linear", "-blister_quiet",
+         "-blister_checkpoint_steps", 25]
+
+
+def fields(path):
+    with h5py.File(path, "r") as f:
+        return {k: f[k][()] for k in ("diagnostics/t", "diagnostics/R", "diagnostics/H",
+                                       "diagnostics/mass", "snapshots/h", "interventions/limited_faces")}
+
+
+def assert_same(a, b):
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+@pytest.fixture
+def reference(tmp_path):
+    out = tmp_path / "ref.h5"
+    r = run_cli(*NOISY, "-blister_checkpoint", tmp_path / "ref.ckpt", "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    return fields(out)
+
+
+def test_stop_and_restart_is_bitwise(tmp_path, reference):
+    out, ck = tmp_path / "run.h5", tmp_path / "run.ckpt"
+    r = run_cli(*NOISY, "-blister_checkpoint", ck, "-blister_stop_at", 2e-4, "-blister_output", out)
+    assert r.returncode == 0 and "stopped at t=2.000000e-04" in r.stderr, r.stderr
+    assert fields(out)["diagnostics/t"].size == 5  # t = 0 and the saves up to 2e-4
+    r = run_cli(*NOISY, "-blister_checkpoint", ck, "-blister_restart", ck, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    assert_same(fields(out), reference)
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"] == "finished" and f.attrs["restarts"] == 1
+
+
+def _start(args):
+    env = dict(os.environ, PATH=f"{BIN}:{os.environ.get('PATH', '')}")
+    return subprocess.Popen([sys.executable, "-m", "tsblister", *map(str, args)], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_checkpoint(ck, proc, min_step=50, timeout=120):
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        assert proc.poll() is None, "the run ended before it could be stopped"
+        if ck.exists():
+            try:
+                with h5py.File(ck, "r") as f:
+                    if f.attrs["step"] >= min_step:
+                        return
+            except OSError:
+                pass
+        time.sleep(0.02)
+    raise AssertionError("no checkpoint appeared")
+
+
+def test_sigkill_then_restart_gives_the_uninterrupted_result(tmp_path, reference):
+    out, ck = tmp_path / "run.h5", tmp_path / "run.ckpt"
+    proc = _start([*NOISY, "-blister_checkpoint", ck, "-blister_output", out])
+    _wait_for_checkpoint(ck, proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    r = run_cli(*NOISY, "-blister_checkpoint", ck, "-blister_restart", ck, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    assert_same(fields(out), reference)
+
+
+def test_sigterm_writes_a_checkpoint_and_exits_nonzero(tmp_path, reference):
+    out, ck = tmp_path / "run.h5", tmp_path / "run.ckpt"
+    proc = _start([*NOISY, "-blister_checkpoint", ck, "-blister_output", out])
+    _wait_for_checkpoint(ck, proc)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 3 and "(signal 15)" in err, err
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"].startswith("interrupted")
+    r = run_cli(*NOISY, "-blister_checkpoint", ck, "-blister_restart", ck, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    assert_same(fields(out), reference)
+
+
+@pytest.mark.parametrize("change, needle", [
+    (["-blister_N", 7], "-blister_N is 7.0 here but 8.0 in the checkpoint"),
+    (["-da_grid_x", 51], "-da_grid_x/-da_grid_y is [51] here but [41] in the checkpoint"),
+    (["-blister_seed", 3], "-blister_seed is 3 here but 2018 in the checkpoint"),
+])
+def test_mismatched_checkpoint_is_refused(tmp_path, change, needle):
+    out, ck = tmp_path / "run.h5", tmp_path / "run.ckpt"
+    r = run_cli(*NOISY, "-blister_checkpoint", ck, "-blister_stop_at", 1e-4, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    before = (out.read_bytes(), ck.read_bytes())
+    r = run_cli(*NOISY, *change, "-blister_checkpoint", ck, "-blister_restart", ck,
+                "-blister_output", out)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [f"tsblister: error: -blister_restart: '{ck}': {needle}"]
+    assert (out.read_bytes(), ck.read_bytes()) == before
+
+
+def test_truncated_corrupt_or_foreign_checkpoint_is_refused(tmp_path):
+    out, ck = tmp_path / "run.h5", tmp_path / "run.ckpt"
+    r = run_cli(*NOISY, "-blister_checkpoint", ck, "-blister_stop_at", 1e-4, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    data = ck.read_bytes()
+    bad = {"truncated": data[: len(data) // 2], "garbage": b"\x00" * 4096}
+    for name, content in bad.items():
+        p = tmp_path / f"{name}.ckpt"
+        p.write_bytes(content)
+        r = run_cli(*NOISY, "-blister_restart", p, "-blister_output", out)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert f"'{p}'" in r.stderr and "Traceback" not in r.stderr
+    old = tmp_path / "old.ckpt"
+    old.write_bytes(data)
+    with h5py.File(old, "r+") as f:
+        f.attrs["tsblister_version"] = "0.0.1"
+    r = run_cli(*NOISY, "-blister_restart", old, "-blister_output", out)
+    assert r.returncode == 2 and "written by tsblister 0.0.1" in r.stderr, r.stderr

@@ -1,0 +1,178 @@
+"""Checkpoints: everything needed to continue a run exactly, written atomically.
+
+A checkpoint (HDF5, written by rank 0 after gathering; memory bound on rank 0: one copy of
+the three fields, 24 bytes a node, plus the rows kept so far) holds
+
+  /state/U           h, psi, p in natural order, [ny,] nx, 3
+  attributes         t, step, the next dt, the realization, the intervention counts,
+                     versions, the options
+  /identity          the parameters that must not change across a restart (grid, model,
+                     noise, save schedule); a mismatch is refused, naming the first one
+  /tracker           the current realization's rows and snapshots so far, the next save
+  /ensemble_state    the rows and snapshots of the realizations already done
+  output_rows        how many rows the output file had, so it continues without
+                     duplicated or missing rows
+
+It is written to FILE.tmp, flushed, fsynced and renamed over FILE, so that a crash at any
+moment leaves the previous checkpoint intact. It is read with h5py only (no pickle, no
+eval). With noise it is written at a noise-interval boundary, where the theta step's state
+is U alone; deterministic runs restart the stepper's history where they write one (the
+run that reads it restarts there as well), so a continued run repeats the uninterrupted
+one bit for bit on the same rank count.
+"""
+
+import os
+
+import h5py
+import numpy as np
+from petsc4py import PETSc
+
+from . import __version__
+from .options import InputError
+
+FORMAT = "tsblister-checkpoint-1"
+IDENTITY = ("dim", "L", "eps", "ic", "h0", "bc", "mobility", "N", "noise_scheme", "seed",
+            "noise_floor", "realizations", "realization_first", "t_end", "save", "nsave",
+            "t_save_first", "snapshot_every")
+
+
+def _identity(params, grid):
+    ident = {k: params[k] for k in IDENTITY}
+    ident["nodes"] = np.array(grid.sizes)
+    if params["N"] > 0:
+        ident["dt"] = params["dt"]
+    return ident
+
+
+def _petsc_version():
+    return "%d.%d.%d" % PETSc.Sys.getVersion()
+
+
+def _write_dict(group, rows):
+    for key, value in rows.items():
+        group[key] = np.asarray(value, dtype=float)
+
+
+def write(path, sim, ts, tracker, runs, output_rows, options_text):
+    """Collective: gather the state and write the checkpoint atomically on rank 0."""
+    U = sim.grid.natural_gather(ts.getSolution())
+    counters = sim.counters()
+    if sim.grid.da.comm.getRank() != 0:
+        return
+    tmp = path + ".tmp"
+    with h5py.File(tmp, "w") as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["tsblister_version"] = __version__
+        f.attrs["petsc_version"] = _petsc_version()
+        f.attrs["t"] = ts.getTime()
+        f.attrs["step"] = ts.getStepNumber()
+        f.attrs["dt"] = ts.getTimeStep()
+        f.attrs["realization"] = sim.realization
+        f.attrs["options"] = options_text
+        f.attrs["output_rows"] = np.array(output_rows)
+        for key, value in counters.items():
+            f.attrs[f"count_{key}"] = value
+        ident = f.create_group("identity")
+        for key, value in _identity(sim.params, sim.grid).items():
+            ident.attrs[key] = value
+        f["state/U"] = U
+        tr = f.create_group("tracker")
+        tr.attrs["next"] = tracker.next
+        _write_dict(tr.create_group("rows"), tracker.arrays())
+        tr["snapshot_t"] = np.asarray(tracker.snapshots["t"], dtype=float)
+        tr["snapshot_h"] = np.asarray(tracker.snapshots["h"], dtype=float).reshape(
+            (-1,) + U.shape[:-1])
+        ens = f.create_group("ensemble_state")
+        for i, run in enumerate(runs):
+            g = ens.create_group(f"{i:06d}")
+            g.attrs["realization"] = run["realization"]
+            _write_dict(g.create_group("rows"), run["rows"])
+            g["snapshot_t"] = np.asarray(run["snapshots"]["t"], dtype=float)
+            g["snapshot_h"] = np.asarray(run["snapshots"]["h"], dtype=float)
+        f.flush()
+        os.fsync(f.id.get_vfd_handle())
+    os.replace(tmp, path)
+    folder = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
+    try:
+        os.fsync(folder)
+    finally:
+        os.close(folder)
+
+
+def _read_dict(group):
+    return {key: group[key][()] for key in group}
+
+
+def read(path, sim):
+    """Read and check a checkpoint on rank 0 and share it; InputError names what is wrong."""
+    comm = sim.grid.da.comm.tompi4py()
+    state, error = None, None
+    if comm.rank == 0:
+        try:
+            state = _read(path, sim)
+        except InputError as err:
+            error = str(err)
+    error = comm.bcast(error, root=0)
+    if error:
+        raise InputError(error)
+    return comm.bcast(state, root=0)
+
+
+def _read(path, sim):
+    where = f"-blister_restart: '{path}'"
+    if not os.path.isfile(path):
+        raise InputError(f"{where}: no such file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise InputError(f"{where}: not a readable HDF5 checkpoint ({err.__class__.__name__})") \
+            from None
+    with f:
+        try:
+            if f.attrs.get("format") != FORMAT:
+                raise InputError(f"{where}: not a tsblister checkpoint of format {FORMAT}")
+            for key, mine in (("tsblister_version", __version__),
+                              ("petsc_version", _petsc_version())):
+                if f.attrs[key] != mine:
+                    raise InputError(f"{where}: written by {key.split('_')[0]} {f.attrs[key]}, "
+                                     f"this is {mine}")
+            stored = f["identity"].attrs
+            for key, mine in _identity(sim.params, sim.grid).items():
+                theirs = stored.get(key)
+                if theirs is None or not np.array_equal(np.asarray(theirs), np.asarray(mine)):
+                    label = "-da_grid_x/-da_grid_y" if key == "nodes" else f"-blister_{key}"
+                    raise InputError(f"{where}: {label} is {mine} here but {theirs} in the "
+                                     "checkpoint")
+            U = f["state/U"][()]
+            tr = f["tracker"]
+            tracker = {"next": int(tr.attrs["next"]), "rows": _read_dict(tr["rows"]),
+                       "snapshots": {"t": list(tr["snapshot_t"][()]),
+                                     "h": list(tr["snapshot_h"][()])}}
+            runs = []
+            for name in sorted(f["ensemble_state"]):
+                g = f["ensemble_state"][name]
+                runs.append({"realization": int(g.attrs["realization"]),
+                             "rows": _read_dict(g["rows"]),
+                             "snapshots": {"t": list(g["snapshot_t"][()]),
+                                           "h": list(g["snapshot_h"][()])}})
+            return {"t": float(f.attrs["t"]), "step": int(f.attrs["step"]),
+                    "dt": float(f.attrs["dt"]), "realization": int(f.attrs["realization"]),
+                    "output_rows": tuple(int(n) for n in f.attrs["output_rows"]),
+                    "counters": {k[len("count_"):]: int(v) for k, v in f.attrs.items()
+                                 if k.startswith("count_")},
+                    "U": U, "tracker": tracker, "runs": runs}
+        except (KeyError, OSError, ValueError) as err:
+            raise InputError(f"{where}: truncated or corrupt ({err})") from None
+
+
+def scatter_state(sim, U_natural, U):
+    """Put the natural-ordered fields of rank 0 into the global Vec U."""
+    da = sim.grid.da
+    nat = da.createNaturalVec()
+    scatter, seq = PETSc.Scatter.toZero(nat)
+    if da.comm.getRank() == 0:
+        seq.getArray()[:] = np.asarray(U_natural).ravel()
+    scatter.scatter(seq, nat, PETSc.InsertMode.INSERT, PETSc.ScatterMode.REVERSE)
+    da.naturalToGlobal(nat, U)
+    for obj in (scatter, seq, nat):
+        obj.destroy()

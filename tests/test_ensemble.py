@@ -62,3 +62,21 @@ def test_two_ranks_same_noise(tmp_path):
     two = run(tmp_path, "two", *args, ranks=2)
     np.testing.assert_allclose(two["snapshots/h"][:], one["snapshots/h"][:], rtol=0, atol=1e-8)
     np.testing.assert_allclose(two["diagnostics/mass"][:], one["diagnostics/mass"][:], rtol=1e-12)
+
+
+@pytest.mark.mpi
+def test_ensemble_groups_equal_the_serial_ensemble(tmp_path):
+    serial = run(tmp_path, "serial", "-blister_realizations", 3)
+    grouped = run(tmp_path, "grouped", "-blister_realizations", 3, "-blister_ensemble_groups", 2,
+                  ranks=2)
+    for key in ("ensemble/R", "ensemble/H", "ensemble/mass", "ensemble/h_mean", "diagnostics/R",
+                "snapshots/h", "interventions/limited_faces"):
+        np.testing.assert_array_equal(grouped[key][:], serial[key][:], err_msg=key)
+    assert grouped.attrs["ensemble_groups"] == 2
+
+
+def test_ensemble_groups_must_divide_the_ranks(tmp_path):
+    r = run_cli("-options_file", N8, "-blister_ensemble_groups", 3, "-blister_output",
+                tmp_path / "x.h5", ranks=2)
+    assert r.returncode == 2 and "-blister_ensemble_groups: 3 does not divide the 2 ranks" in r.stderr
+    assert not (tmp_path / "x.h5").exists()

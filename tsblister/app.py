@@ -62,7 +62,18 @@ def _run(PETSc, params, rank, InputError):
     wants_help = PETSc.Options().hasName("help")
     if wants_help:
         _say(rank, help_text(), sys.stdout)
-    sim = Simulation(comm, params)
+    world, sim_comm = None, comm
+    groups = params["ensemble_groups"]
+    if groups > 1:
+        if comm.getSize() % groups:
+            raise InputError(f"-blister_ensemble_groups: {groups} does not divide the "
+                             f"{comm.getSize()} ranks")
+        if params["checkpoint"] or params["restart"]:
+            raise InputError("-blister_ensemble_groups: checkpoints and restarts need a single "
+                             "group (-blister_ensemble_groups 1)")
+        world = comm.tompi4py()
+        sim_comm = PETSc.Comm(world.Split(rank // (comm.getSize() // groups), rank))
+    sim = Simulation(sim_comm, params)
     if wants_help:
         return 0
     resume = None
@@ -78,9 +89,10 @@ def _run(PETSc, params, rank, InputError):
         "petsc_version": "%d.%d.%d" % PETSc.Sys.getVersion(),
         "petsc4py_version": petsc4py.__version__,
         "mpi_ranks": comm.getSize(),
+        "ensemble_groups": groups,
         "options": options_text,
     }
-    output = Output(params["output"], sim.grid, params, metadata,
+    output = Output(params["output"], sim.grid, params, metadata, writer=rank == 0,
                     resume_rows=None if resume is None else resume["output_rows"])
     if not params["quiet"]:
         g = sim.grid
@@ -92,7 +104,7 @@ def _run(PETSc, params, rank, InputError):
                    f"ranks={comm.getSize()} output={params['output'] or '-'}{start}", sys.stdout)
     catch_signals()
     try:
-        run_ensemble(sim, output, params, options_text, resume)
+        run_ensemble(sim, output, params, options_text, resume, world)
     except Interrupted as err:
         saved = f"; checkpoint {params['checkpoint']}" if params["checkpoint"] else ""
         output.close(f"interrupted: {err}{saved}")

@@ -37,14 +37,38 @@ class Checkpoints:
             ts.restartStep()  # the run that continues from here restarts its history here too
 
 
-def run_ensemble(sim, output, params, options_text, resume=None):
-    """Run the realizations of `sim` (continuing `resume`); write each as it completes."""
+def run_ensemble(sim, output, params, options_text, resume=None, world=None):
+    """Run the realizations of `sim` (continuing `resume`); write each as it completes.
+
+    With -blister_ensemble_groups G > 1, `world` is the whole communicator and `sim` lives
+    on one of G groups of ranks; group g runs realizations first + g, first + g + G, ...
+    in rounds, and after each round world rank 0 gathers and writes what the groups did.
+    """
     m, first = params["realizations"], params["realization_first"]
-    rank0 = sim.grid.da.comm.getRank() == 0
+    groups = params["ensemble_groups"]
+    rank0 = (world.Get_rank() if world is not None else sim.grid.da.comm.getRank()) == 0
     runs = [] if resume is None else list(resume["runs"])
     checkpoints = Checkpoints(sim, params, output, runs, options_text)
     started = time.perf_counter()
     done_before = len(runs)
+    if groups > 1:
+        color = world.Get_rank() // (world.Get_size() // groups)
+        group_rank0 = sim.grid.da.comm.getRank() == 0
+        for start in range(0, m, groups):
+            k = start + color
+            mine = None
+            if k < m:
+                tracker = sim.run(first + k, progress=False)
+                if group_rank0:
+                    mine = {"realization": first + k, "rows": tracker.arrays(),
+                            "snapshots": tracker.snapshots}
+            gathered = world.gather(mine, root=0)
+            if rank0:
+                runs.extend(sorted((g for g in gathered if g is not None),
+                                   key=lambda r: r["realization"]))
+                output.ensemble(runs)
+                _progress(params, runs, m, started, 0)
+        return
     for k in range(len(runs), m):
         r = first + k
         state = resume if resume is not None and resume["realization"] == r else None
@@ -54,10 +78,18 @@ def run_ensemble(sim, output, params, options_text, resume=None):
             return
         runs.append({"realization": r, "rows": tracker.arrays(), "snapshots": tracker.snapshots})
         output.ensemble(runs)
-        if rank0 and not params["quiet"]:
-            wall = time.perf_counter() - started
-            left = wall / (k + 1 - done_before) * (m - k - 1)
-            rows = tracker.rows
-            print(f"realization {r} done ({k + 1}/{m}): R(t_end)={rows['R'][-1]:.5g} "
-                  f"H(t_end)={rows['H'][-1]:.5g} limited={rows['limited_faces'][-1]:.0f} "
-                  f"wall={wall:.1f}s left~{left:.0f}s", file=sys.stdout, flush=True)
+        if rank0:
+            _progress(params, runs, m, started, done_before)
+
+
+def _progress(params, runs, m, started, done_before):
+    if params["quiet"]:
+        return
+    wall = time.perf_counter() - started
+    done = len(runs)
+    left = wall / max(done - done_before, 1) * (m - done)
+    rows = runs[-1]["rows"]
+    print(f"realization {runs[-1]['realization']} done ({done}/{m}): "
+          f"R(t_end)={rows['R'][-1]:.5g} H(t_end)={rows['H'][-1]:.5g} "
+          f"limited={rows['limited_faces'][-1]:.0f} wall={wall:.1f}s left~{left:.0f}s",
+          file=sys.stdout, flush=True)

@@ -55,11 +55,11 @@ def _replace(group, name, data, description):
 
 
 class Output:
-    """Rank 0 writes; on the other ranks (or with no path) every method does nothing."""
+    """The writer (world rank 0) writes; elsewhere (or with no path) every method does nothing."""
 
-    def __init__(self, path, grid, params, metadata, resume_rows=None):
+    def __init__(self, path, grid, params, metadata, writer, resume_rows=None):
         self.file = None
-        if not path or grid.da.comm.getRank() != 0:
+        if not path or not writer:
             return
         if resume_rows is not None:
             self._continue(path, resume_rows)

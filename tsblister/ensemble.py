@@ -5,6 +5,7 @@ import sys
 import time
 
 from . import checkpoint as ckpt
+from .simulation import Interrupted, RunStopped
 
 
 class Checkpoints:
@@ -56,12 +57,24 @@ def run_ensemble(sim, output, params, options_text, resume=None, world=None):
         group_rank0 = sim.grid.da.comm.getRank() == 0
         for start in range(0, m, groups):
             k = start + color
-            mine = None
+            mine, error = None, None
             if k < m:
-                tracker = sim.run(first + k, progress=False)
-                if group_rank0:
-                    mine = {"realization": first + k, "rows": tracker.arrays(),
-                            "snapshots": tracker.snapshots}
+                try:
+                    tracker = sim.run(first + k, progress=False)
+                except (RunStopped, Interrupted) as err:  # every group must hear of it
+                    error = err
+                else:
+                    if group_rank0:
+                        mine = {"realization": first + k, "rows": tracker.arrays(),
+                                "snapshots": tracker.snapshots}
+            errors = [e for e in world.allgather(None if error is None else
+                                                 (type(error).__name__, str(error)))
+                      if e is not None]
+            if errors:
+                kind, message = errors[0]
+                if kind == "Interrupted":
+                    raise Interrupted(message, True)
+                raise RunStopped(message)
             gathered = world.gather(mine, root=0)
             if rank0:
                 runs.extend(sorted((g for g in gathered if g is not None),

@@ -84,7 +84,7 @@ class Blister:
         self.face_mobility = mobility(params["mobility"])
         self.local = grid.da.createLocalVec()
         self.boundary = grid.boundary_mask()
-        self.noise_source = None  # frozen dh/dt of the implicit noise scheme, owned nodes
+        self.noise_source = None  # implicit noise scheme: ghosted state -> dh/dt, owned nodes
 
     # ----- initial state -----
     def initial_height(self):
@@ -140,7 +140,7 @@ class Blister:
         f = g.owned(F, readonly=False)
         self.residual(gu, g.owned(Udot), f)
         if self.noise_source is not None:
-            f[..., H] -= self.noise_source
+            f[..., H] -= self.noise_source(gu)
         h = g.owned(U)[..., H]
         if h.size and h.min() <= 0.0:
             f[...] = np.nan

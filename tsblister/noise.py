@@ -64,7 +64,8 @@ class FaceNoise:
         self.N, self.seed, self.floor = N, seed, floor
         self.realization = 0
         self.limited_faces = 0  # faces whose noise flux the positivity limiter scaled
-        self.frozen_interval = None  # interval whose increment the implicit scheme holds
+        self.frozen_interval = None  # interval whose face fluxes the implicit scheme holds
+        self.frozen = None  # (ghosted h at its start, face fluxes per axis as dh/dt)
         self.work = grid.da.createGlobalVec()
         self.work_local = grid.da.createLocalVec()
         # Global node index of every ghosted node (padding included), wrapped when periodic.
@@ -163,6 +164,35 @@ class FaceNoise:
         out[self.problem.boundary] = 0.0
         return out
 
+    def freeze(self, U, step, dt):
+        """Freeze the limited face fluxes of an interval (implicit scheme); see `source`."""
+        gu = self.grid.ghosted(U, self.problem.local)
+        h = gu[..., H].copy()
+        owned = self.grid.owned(U)[..., H]
+        if owned.size and owned.min() <= 0.0:
+            raise PositivityError(f"h <= 0 ({owned.min():.3e}) at the start of interval {step}")
+        fluxes, limited = self.limit(h, self.face_fluxes(h, step), dt)
+        self.limited_faces += limited
+        rate = self.N / np.sqrt(dt * self.grid.dV)
+        self.frozen = (h, [rate * q for q in fluxes])
+
+    def source(self, gu):
+        """dh/dt of the frozen interval at the ghosted state gu.
+
+        A face's flux fades with its donor's height once the donor has drained below
+        `floor` times its height at the interval's start: a node that the deterministic
+        flow empties inside the interval cannot be driven below zero by its noise. The face
+        flux stays one number for both of its nodes, so mass is still exactly conserved.
+        """
+        h0, fluxes = self.frozen
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.clip(np.where(h0 > 0, gu[..., H] / (self.floor * h0), 1.0), 0.0, 1.0)
+        scaled = []
+        for axis, q in enumerate(fluxes):
+            r_lo, r_hi = _pair(r, axis, self.grid.dim)
+            scaled.append(q * np.where(q > 0, r_hi, r_lo))
+        return self.divergence(scaled)
+
     def increment(self, U, step, dt):
         """dh for a step of size dt starting from the state U (Ito), and the faces limited."""
         gu = self.grid.ghosted(U, self.problem.local)
@@ -192,9 +222,10 @@ def make_noise(problem, params):
     the interval is the same whatever the subdivision, so the realization does not depend
     on the solver (nor on the rank count, nor on a restart).
 
-    implicit: on entering an interval, the pre-step freezes D(sqrt(m_f) xi_f) at the state
-      there; every step inside takes the source N D(...)/sqrt(dV dt), so that the interval
-      receives N sqrt(dt/dV) D(...) in all.
+    implicit: on entering an interval, the pre-step freezes the (limited) face fluxes
+      sqrt(m_f) xi_f at the state there; every step inside takes the source
+      N D(...)/sqrt(dV dt), so that the interval receives N sqrt(dt/dV) D(...) in all
+      (less where a donor node drains inside the interval: `FaceNoise.source`).
     explicit: at the end of an interval, the post-step adds dh (from the state the step
       produced) and rebuilds psi and p, so the algebraic rows hold again.
     """
@@ -219,7 +250,8 @@ def make_noise(problem, params):
         n = interval(ts.getTime(), dt)
         if noise.frozen_interval != n:
             noise.frozen_interval = n
-            problem.noise_source = noise.increment(ts.getSolution(), n + 1, dt) / dt
+            noise.freeze(ts.getSolution(), n + 1, dt)
+            problem.noise_source = noise.source
 
     if params["noise_scheme"] == "explicit":
         return noise, None, post_step

@@ -20,6 +20,7 @@ import datetime
 import h5py
 import numpy as np
 
+from .options import InputError
 from .trackers import DIAGNOSTICS, INTERVENTIONS
 
 DESCRIPTIONS = {
@@ -64,7 +65,11 @@ class Output:
         if resume_rows is not None:
             self._continue(path, resume_rows)
             return
-        f = self.file = h5py.File(path, "w")
+        try:
+            f = self.file = h5py.File(path, "w")
+        except OSError as err:
+            raise InputError(f"-blister_output: cannot create '{path}': {err.strerror or err}") \
+                from None
         for key, value in metadata.items():
             f.attrs[key] = value
         f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()

@@ -1,7 +1,6 @@
 # Set-up and entry points.  `make test` and `make run` create the environment on first use.
 #   make test    the test suite (serial and 2-rank MPI tests)
 #   make run     the main job: options/n8.opts (1D, N = 8 ensemble) -> out/n8.h5
-#   make bench   solver benchmark table -> docs/performance.md
 PYTHON ?= python3.11
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -12,7 +11,7 @@ RUN_OPTS ?= options/n8.opts
 # Debian's OpenBLAS, no Fortran.  pip caches the built wheels, so a second set-up is fast.
 export PETSC_CONFIGURE_OPTIONS := --with-fc=0 --with-blaslapack-lib=-lopenblas --with-x=0 COPTFLAGS=-O2 CXXOPTFLAGS=-O2
 
-.PHONY: env test run bench clean
+.PHONY: env test run clean
 env: $(STAMP)
 
 $(STAMP): pyproject.toml Makefile
@@ -32,10 +31,8 @@ test: $(STAMP)
 
 run: $(STAMP)
 	mkdir -p out
-	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/mpiexec -n 2 $(BIN)/python -m tsblister -options_file $(RUN_OPTS) -blister_output out/n8.h5
-
-bench: $(STAMP)
-	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/python bench/solvers.py
+	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/mpiexec -n 2 $(BIN)/python -m tsblister -options_file $(RUN_OPTS) \
+	  -blister_ensemble_groups 2 -blister_output out/n8.h5
 
 clean:
 	rm -rf $(VENV)

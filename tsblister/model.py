@@ -1,6 +1,6 @@
 """The elastohydrodynamic thin-film equation as a three-field implicit residual.
 
-    h_t = div(m(h) grad p),   psi = lap h,   p = lap psi
+    h_t = div(m(h) grad p),   psi = lap h,   p = lap psi + p_adhesion(h)
 
 on the nodes of a `Grid`: compact second differences for lap, and a conservative flux
 divergence with face fluxes m_f (p_j - p_i)/dx. The face mobility m_f (`mobility`) is
@@ -75,6 +75,22 @@ def flux_divergence(h, p, spacing, face_mobility, closed_faces=()):
     return out
 
 
+def adhesion_pressure(h, vdw, spring, spring_length):
+    """Pressure of the adhesion: dE/dh of E = -vdw/(6 h^2) + (spring/2) (h - l)^2.
+
+    van der Waals attraction gives +vdw/(3 h^3) (the paper's p_vdW = A/(3 h^3)), the
+    springs a restoring spring (h - l). The paper's p_s = K (1 - h/l) is the springs' pull
+    on the sheet; in the fluid pressure it enters with the opposite sign, and S = K L^4/B
+    is dimensionless only for the force per area K (h - l).
+    """
+    p = 0.0
+    if vdw:
+        p = p + vdw / (3.0 * h ** 3)
+    if spring:
+        p = p + spring * (h - spring_length)
+    return p
+
+
 class Blister:
     """Application context: the grid, the parameters and the residual of the model."""
 
@@ -85,6 +101,8 @@ class Blister:
         self.local = grid.da.createLocalVec()
         self.boundary = grid.boundary_mask()
         self.noise_source = None  # implicit noise scheme: ghosted state -> dh/dt, owned nodes
+        self.adhesion = (params.get("vdw", 0.0), params.get("spring", 0.0),
+                         params.get("spring_length", 1.0))
 
     # ----- initial state -----
     def initial_height(self):
@@ -102,7 +120,7 @@ class Blister:
         return U
 
     def make_consistent(self, U):
-        """Set psi = lap h and p = lap psi (with their boundary rows) from h in U."""
+        """Set psi = lap h and p = lap psi + p_adhesion (with their boundary rows) from h."""
         g, s = self.grid, self.grid.spacing
         for field, source in ((PSI, H), (P, PSI)):
             gh = g.ghosted(U, self.local)
@@ -110,6 +128,8 @@ class Blister:
             u[..., field] = laplacian(gh[..., source], s)
             if field == PSI:
                 u[self.boundary, PSI] = 0.0
+            else:
+                u[..., P] += adhesion_pressure(u[..., H], *self.adhesion)
         if g._boundary:
             gh = g.ghosted(U, self.local)
             u = g.owned(U, readonly=False)
@@ -125,7 +145,7 @@ class Blister:
         f[..., H] = udot[..., H] - flux_divergence(h, p, s, self.face_mobility,
                                                            self.grid.closed_faces)
         f[..., PSI] = psi[core] - laplacian(h, s)
-        f[..., P] = p[core] - laplacian(psi, s)
+        f[..., P] = p[core] - laplacian(psi, s) - adhesion_pressure(h[core], *self.adhesion)
         if self.grid._boundary:
             f[self.boundary, H] = udot[self.boundary, H]
             f[self.boundary, PSI] = psi[core][self.boundary]

@@ -54,6 +54,13 @@ OPTIONS = (
     Option("newton_htol", "real", 1e-10,
            "Newton has converged when max |dh| <= this * max |h| (or by -snes_rtol/-snes_atol)",
            check=_positive()),
+    # adhesion (docs/numerics.md: sign convention)
+    Option("vdw", "real", 0.0, "van der Waals strength Gamma = A L^4/(B h0^4): p += Gamma/(3 h^3)",
+           check=_nonnegative()),
+    Option("spring", "real", 0.0, "adhesive-spring strength S = K L^4/B: p += S (h - l)",
+           check=_nonnegative()),
+    Option("spring_length", "real", 0.01, "rest length l of the springs (units of h0)",
+           check=_positive()),
     # noise
     Option("N", "real", 0.0, "noise strength N = sqrt(2 kT L^2/(B h0^2))", check=_nonnegative()),
     Option("noise_scheme", "choice", "implicit",

@@ -1,0 +1,79 @@
+"""Adhesion pressures (springs, van der Waals) against the linear theory of the discrete equations."""
+
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from tsblister.grid import H
+from tsblister.options import read_options
+from tsblister.simulation import Simulation
+from tsblister.theory import discrete_laplacian_symbol
+
+
+def periodic_film(petsc_options, n, h0, amplitude, dt, steps, **params):
+    """A periodic film h0 + amplitude cos(pi x) after `steps` Crank-Nicolson steps."""
+    petsc_options(da_grid_x=n, ts_type="theta", ts_theta_theta=0.5, ts_adapt_type="none")
+    values = {"dim": 1, "bc": "periodic", "ic": "flat", "h0": h0, "dt": dt,
+              "t_end": steps * dt, "nsave": 1, "save": "linear", "quiet": 1,
+              "newton_htol": 1e-14, **params}
+    sim = Simulation(PETSc.COMM_WORLD, read_options({f"blister_{k}": str(v)
+                                                     for k, v in values.items()}))
+    x = sim.grid.coordinates[0]
+    U = sim.problem.initial_state()
+    sim.grid.owned(U, readonly=False)[..., H] += amplitude * np.cos(np.pi * x)
+    sim.problem.make_consistent(U)
+    ts = sim.ts
+    ts.setTime(0.0)
+    ts.setStepNumber(0)
+    ts.setTimeStep(dt)
+    ts.setMaxTime(steps * dt)
+    ts.setPostStep(None)
+    ts.solve(U)
+    assert ts.getStepNumber() == steps
+    h = sim.grid.owned(U)[..., H]
+    mode = 2 * np.mean((h - h.mean()) * np.cos(np.pi * x))
+    return sim, h, mode
+
+
+def cn_factor(a, dt, steps):
+    return ((1 - a * dt / 2) / (1 + a * dt / 2)) ** steps
+
+
+def test_flat_film_at_rest_length_stays(petsc_options):
+    _, h, _ = periodic_film(petsc_options, 30, 0.5, 0.0, 1e-4, 20, spring=100, spring_length=0.5)
+    np.testing.assert_allclose(h, 0.5, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("S", [0.0, 50.0, 400.0])
+def test_spring_perturbation_decays_at_the_linear_rate(petsc_options, S):
+    l, n, dt, steps, amp = 0.5, 30, 2e-4, 40, 1e-5
+    sim, h, mode = periodic_film(petsc_options, n, l, amp, dt, steps, spring=S, spring_length=l)
+    lam = discrete_laplacian_symbol((np.pi,), sim.grid.spacing)
+    a = l ** 3 * lam * (lam ** 2 + S)
+    assert mode / amp == pytest.approx(cn_factor(a, dt, steps), rel=1e-4)
+    assert abs(np.sum(h) / n - l) < 1e-14  # mass
+
+
+def test_van_der_waals_film_grows_at_the_linear_rate(petsc_options):
+    """Attraction destabilises the long waves: a = h0^3 lambda (lambda^2 - Gamma/h0^4) < 0."""
+    h0, n, dt, steps, amp = 1.0, 30, 2e-4, 40, 1e-6
+    lam = 4 / (2 / n) ** 2 * np.sin(np.pi * (2 / n) / 2) ** 2
+    gamma = 2 * lam ** 2
+    sim, _, mode = periodic_film(petsc_options, n, h0, amp, dt, steps, vdw=gamma)
+    a = h0 ** 3 * lam * (lam ** 2 - gamma / h0 ** 4)
+    assert a < 0
+    assert mode / amp == pytest.approx(cn_factor(a, dt, steps), rel=1e-4)
+    assert mode > amp
+
+
+def test_blister_with_springs_conserves_mass(tmp_path):
+    import h5py
+
+    from conftest import ROOT, run_cli
+    out = tmp_path / "s.h5"
+    r = run_cli("-options_file", ROOT / "options/spring.opts", "-da_grid_x", 101,
+                "-blister_t_end", 1e-3, "-blister_quiet", "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        m = f["diagnostics/mass"][:]
+    assert np.abs(m / m[0] - 1).max() < 1e-10

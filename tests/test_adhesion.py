@@ -10,8 +10,9 @@ from tsblister.simulation import Simulation
 from tsblister.theory import discrete_laplacian_symbol
 
 
-def periodic_film(petsc_options, n, h0, amplitude, dt, steps, **params):
-    """A periodic film h0 + amplitude cos(pi x) after `steps` Crank-Nicolson steps."""
+def periodic_film(petsc_options, n, h0, amplitude, dt, steps, shape=None, **params):
+    """A periodic film h0 + amplitude shape(x) (default cos(pi x)) after `steps`
+    Crank-Nicolson steps; returns the simulation, h and the cos(pi x) amplitude."""
     petsc_options(da_grid_x=n, ts_type="theta", ts_theta_theta=0.5, ts_adapt_type="none")
     values = {"dim": 1, "bc": "periodic", "ic": "flat", "h0": h0, "dt": dt,
               "t_end": steps * dt, "nsave": 1, "save": "linear", "quiet": 1,
@@ -20,7 +21,8 @@ def periodic_film(petsc_options, n, h0, amplitude, dt, steps, **params):
                                                      for k, v in values.items()}))
     x = sim.grid.coordinates[0]
     U = sim.problem.initial_state()
-    sim.grid.owned(U, readonly=False)[..., H] += amplitude * np.cos(np.pi * x)
+    shape = shape or (lambda x: np.cos(np.pi * x))
+    sim.grid.owned(U, readonly=False)[..., H] += amplitude * shape(x)
     sim.problem.make_consistent(U)
     ts = sim.ts
     ts.setTime(0.0)
@@ -64,6 +66,23 @@ def test_van_der_waals_film_grows_at_the_linear_rate(petsc_options):
     assert a < 0
     assert mode / amp == pytest.approx(cn_factor(a, dt, steps), rel=1e-4)
     assert mode > amp
+
+
+def test_small_blister_on_springs_relaxes_as_the_linear_theory_says(petsc_options):
+    """Near equilibrium (a blister of height 1e-5 on a film at the springs' rest length),
+    every Fourier mode of h decays at its own rate a = l^3 lambda (lambda^2 + S)."""
+    l, n, dt, steps, amp, S = 0.2, 40, 1e-4, 30, 1e-5, 250.0
+    bump = lambda x: 1 - np.tanh(50 * x ** 2)
+    sim, h, _ = periodic_film(petsc_options, n, l, amp, dt, steps, shape=bump, spring=S,
+                              spring_length=l)
+    x = sim.grid.coordinates[0]
+    k = 2 * np.pi * np.fft.fftfreq(n, sim.grid.spacing[0])
+    lam = discrete_laplacian_symbol((k,), sim.grid.spacing)
+    expected = np.fft.fft(amp * bump(x)) * cn_factor(l ** 3 * lam * (lam ** 2 + S), dt, steps)
+    got = np.fft.fft(h - l)
+    big = np.abs(expected) > 1e-3 * np.abs(expected).max()
+    assert big.sum() > 10
+    np.testing.assert_allclose(got[big], expected[big], rtol=1e-3)
 
 
 def test_blister_with_springs_conserves_mass(tmp_path):

@@ -8,6 +8,7 @@ Layout
   /snapshots/{t, h}                 h: [ns, nx] or [ns, ny, nx], x fastest (ensemble: the
                                     first realization)
   /ensemble/{R, H, mass}            [M, nt] per realization, with {R,H,mass}_mean and _sem
+  /ensemble/{limited_faces, ...}    [M, nt] the interventions of each realization
   /ensemble/h_mean                  [ns, ...] mean height at the snapshot times
   /grid/{x, y}                      node coordinates
   attributes: every PETSc option of the run ("options", in options-file form), each
@@ -152,7 +153,9 @@ class Output:
             _replace(d, name, np.mean([r[name] for r in rows], axis=0),
                      f"ensemble mean of {DESCRIPTIONS[name]}")
         for name in INTERVENTIONS:
-            _replace(f["interventions"], name, np.sum([r[name] for r in rows], axis=0),
+            stack = np.array([r[name] for r in rows])
+            _replace(e, name, stack, f"{DESCRIPTIONS[name]}, one row per realization")
+            _replace(f["interventions"], name, stack.sum(axis=0),
                      f"{DESCRIPTIONS[name]}, summed over the realizations")
         if f["snapshots/t"].shape[0] == 0:
             first = runs[0]["snapshots"]

@@ -50,7 +50,7 @@ class Grid:
         self.pad = tuple(pad) + ((0, 0),)
         self.needs_pad = any(a or b for a, b in pad)
         self.coordinates = [(-L + np.arange(s, e) * dx) for (s, e), dx in zip(ranges, self.spacing)]
-        self._boundary = self._boundary_slabs()
+        self.boundary_slabs = self._boundary_slabs()
         self.closed_faces = self._closed_faces()
 
     # ----- arrays -----
@@ -128,7 +128,7 @@ class Grid:
     def boundary_mask(self):
         """True on owned nodes of the physical boundary."""
         mask = np.zeros(self.owned_shape[:-1], dtype=bool)
-        for own, _ in self._boundary:
+        for own, _ in self.boundary_slabs:
             mask[own] = True
         return mask
 

@@ -130,10 +130,10 @@ class Blister:
                 u[self.boundary, PSI] = 0.0
             else:
                 u[..., P] += adhesion_pressure(u[..., H], *self.adhesion)
-        if g._boundary:
+        if g.boundary_slabs:
             gh = g.ghosted(U, self.local)
             u = g.owned(U, readonly=False)
-            for own, nb in g._boundary:
+            for own, nb in g.boundary_slabs:
                 u[own + (P,)] = gh[nb + (P,)]
 
     # ----- residual -----
@@ -146,10 +146,10 @@ class Blister:
                                                            self.grid.closed_faces)
         f[..., PSI] = psi[core] - laplacian(h, s)
         f[..., P] = p[core] - laplacian(psi, s) - adhesion_pressure(h[core], *self.adhesion)
-        if self.grid._boundary:
+        if self.grid.boundary_slabs:
             f[self.boundary, H] = udot[self.boundary, H]
             f[self.boundary, PSI] = psi[core][self.boundary]
-            for own, nb in self.grid._boundary:
+            for own, nb in self.grid.boundary_slabs:
                 f[own + (P,)] = p[core][own] - gu[nb + (P,)]
 
     def ifunction(self, ts, t, U, Udot, F):

@@ -164,15 +164,20 @@ class FaceNoise:
         out[self.problem.boundary] = 0.0
         return out
 
-    def freeze(self, U, step, dt):
-        """Freeze the limited face fluxes of an interval (implicit scheme); see `source`."""
-        gu = self.grid.ghosted(U, self.problem.local)
-        h = gu[..., H].copy()
+    def _limited_fluxes(self, U, index, dt):
+        """Ghosted h of U and its limited face fluxes sqrt(m_f) xi_f for stream `index`."""
         owned = self.grid.owned(U)[..., H]
         if owned.size and owned.min() <= 0.0:
-            raise PositivityError(f"h <= 0 ({owned.min():.3e}) at the start of interval {step}")
-        fluxes, limited = self.limit(h, self.face_fluxes(h, step), dt)
+            raise PositivityError(f"h <= 0 ({owned.min():.3e}) at the start of noise "
+                                  f"interval {index - 1}")
+        h = self.grid.ghosted(U, self.problem.local)[..., H].copy()
+        fluxes, limited = self.limit(h, self.face_fluxes(h, index), dt)
         self.limited_faces += limited
+        return h, fluxes
+
+    def freeze(self, U, index, dt):
+        """Freeze the limited face fluxes of an interval (implicit scheme); see `source`."""
+        h, fluxes = self._limited_fluxes(U, index, dt)
         rate = self.N / np.sqrt(dt * self.grid.dV)
         self.frozen = (h, [rate * q for q in fluxes])
 
@@ -193,18 +198,10 @@ class FaceNoise:
             scaled.append(q * np.where(q > 0, r_hi, r_lo))
         return self.divergence(scaled)
 
-    def increment(self, U, step, dt):
-        """dh for a step of size dt starting from the state U (Ito), and the faces limited."""
-        gu = self.grid.ghosted(U, self.problem.local)
-        h = gu[..., H].copy()
-        owned = self.grid.owned(U)[..., H]
-        if owned.size and owned.min() <= 0.0:
-            raise PositivityError(f"h <= 0 ({owned.min():.3e}) at the start of step {step}")
-        fluxes = self.face_fluxes(h, step)
-        fluxes, limited = self.limit(h, fluxes, dt)
-        self.limited_faces += limited
+    def increment(self, U, index, dt):
+        """dh over an interval of length dt from the state U (Ito; explicit scheme)."""
+        _, fluxes = self._limited_fluxes(U, index, dt)
         return self.N * np.sqrt(dt / self.grid.dV) * self.divergence(fluxes)
-
 
 
 class PositivityError(Exception):

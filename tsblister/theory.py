@@ -38,11 +38,6 @@ def front_radius(t, dim, eps, content=None):
     return (11 * math.sqrt(eps) * (24 * v / (1.35 * math.pi)) ** 2.5 * t) ** (1 / 11)
 
 
-def second_moment_factor(dim):
-    """R (second moment) / R_front for the self-similar profile."""
-    return 1 / math.sqrt(7) if dim == 1 else 0.5
-
-
 def fit_power_law(t, y, t_min=None, t_max=None):
     """Least-squares exponent of y ~ t^b over [t_min, t_max]: (b, standard error)."""
     t, y = np.asarray(t, float), np.asarray(y, float)

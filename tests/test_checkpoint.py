@@ -130,3 +130,16 @@ def test_truncated_corrupt_or_foreign_checkpoint_is_refused(tmp_path):
         f.attrs["tsblister_version"] = "0.0.1"
     r = run_cli(*NOISY, "-blister_restart", old, "-blister_output", out)
     assert r.returncode == 2 and "written by tsblister 0.0.1" in r.stderr, r.stderr
+
+
+@pytest.mark.mpi
+def test_restart_on_another_rank_count_agrees_to_solver_tolerance(tmp_path, reference):
+    out, ck = tmp_path / "run.h5", tmp_path / "run.ckpt"
+    r = run_cli(*NOISY, "-blister_checkpoint", ck, "-blister_stop_at", 2e-4, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    r = run_cli(*NOISY, "-blister_checkpoint", ck, "-blister_restart", ck, "-blister_output", out,
+                ranks=2)
+    assert r.returncode == 0, r.stderr
+    got = fields(out)
+    np.testing.assert_array_equal(got["diagnostics/t"], reference["diagnostics/t"])
+    np.testing.assert_allclose(got["snapshots/h"], reference["snapshots/h"], rtol=0, atol=1e-8)

@@ -80,3 +80,15 @@ def test_ensemble_groups_must_divide_the_ranks(tmp_path):
                 tmp_path / "x.h5", ranks=2)
     assert r.returncode == 2 and "-blister_ensemble_groups: 3 does not divide the 2 ranks" in r.stderr
     assert not (tmp_path / "x.h5").exists()
+
+
+@pytest.mark.mpi
+def test_two_ranks_same_noise_2d(tmp_path):
+    args = ("-blister_dim", 2, "-da_grid_x", 21, "-da_grid_y", 21, "-blister_N", 1,
+            "-blister_realizations", 1, "-blister_dt", 1e-7, "-blister_t_end", 1e-5)
+    one = run(tmp_path, "one", *args)
+    two = run(tmp_path, "two", *args, ranks=2)
+    assert two["snapshots/h"].shape[1:] == (21, 21)
+    np.testing.assert_allclose(two["snapshots/h"][:], one["snapshots/h"][:], rtol=0, atol=1e-8)
+    mass = two["diagnostics/mass"][:]
+    assert np.abs(mass / mass[0] - 1).max() < 1e-10

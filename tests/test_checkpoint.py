@@ -81,6 +81,25 @@ def test_sigkill_then_restart_gives_the_uninterrupted_result(tmp_path, reference
     assert_same(fields(out), reference)
 
 
+def test_deterministic_kill_and_restart_is_bitwise(tmp_path):
+    """Adaptive BDF2: a checkpoint restarts the history, in both runs at the same steps."""
+    args = ["-options_file", ROOT / "options/n0_2d.opts", "-da_grid_x", 31, "-da_grid_y", 31,
+            "-blister_t_end", 1e-3, "-blister_nsave", 10, "-blister_quiet",
+            "-blister_checkpoint_steps", 10]
+    ref = tmp_path / "ref.h5"
+    r = run_cli(*args, "-blister_checkpoint", tmp_path / "ref.ckpt", "-blister_output", ref)
+    assert r.returncode == 0, r.stderr
+    out, ck = tmp_path / "run.h5", tmp_path / "run.ckpt"
+    proc = _start([*args, "-blister_checkpoint", ck, "-blister_output", out])
+    _wait_for_checkpoint(ck, proc, min_step=40)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    r = run_cli(*args, "-blister_checkpoint", ck, "-blister_restart", ck, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    assert_same({k: v for k, v in fields(out).items() if "limited" not in k},
+                {k: v for k, v in fields(ref).items() if "limited" not in k})
+
+
 def test_sigterm_writes_a_checkpoint_and_exits_nonzero(tmp_path, reference):
     out, ck = tmp_path / "run.h5", tmp_path / "run.ckpt"
     proc = _start([*NOISY, "-blister_checkpoint", ck, "-blister_output", out])

@@ -1,7 +1,8 @@
 """`python -m tsblister`: options -> problem -> TS -> trackers -> diagnostics -> file.
 
-Exit status: 0 finished (or -help), 2 bad input (one line, nothing written), 3 the run
-could not go on (it says why; the output keeps every row written so far).
+Exit status: 0 finished (or -help, or -blister_stop_at), 2 bad input (one line, nothing
+written), 3 the run could not go on or a signal stopped it (it says why; the output keeps
+every row written so far).
 """
 
 import os
@@ -42,19 +43,19 @@ def main(argv):
             if key.startswith("blister_"):
                 database.getString(key)  # mark as used for -options_left
         check_output_path(params["output"])
-        return _run(PETSc, params, rank, InputError)
+        return _run(PETSc, params, rank)
     except InputError as err:
         _say(rank, f"tsblister: error: {err}")
         return 2
 
 
-def _run(PETSc, params, rank, InputError):
+def _run(PETSc, params, rank):
     import petsc4py
 
     from . import __version__
     from . import checkpoint
     from .ensemble import run_ensemble
-    from .options import help_text
+    from .options import InputError, help_text
     from .output import Output
     from .simulation import Interrupted, RunStopped, Simulation, catch_signals
 
@@ -79,7 +80,7 @@ def _run(PETSc, params, rank, InputError):
     resume = None
     if params["restart"]:
         resume = checkpoint.read(params["restart"], sim)
-        if params["output"] and rank == 0 and not os.path.isfile(params["output"]):
+        if params["output"] and not os.path.isfile(params["output"]):
             raise InputError(f"-blister_output: '{params['output']}' is missing; a restart "
                              "continues the output of the checkpointed run")
 

@@ -9,14 +9,18 @@ from .simulation import Interrupted, RunStopped
 
 
 class Checkpoints:
-    """When to write a checkpoint: every K steps and/or S seconds, and when forced."""
+    """When to write a checkpoint: at the first step end at or past each multiple of K steps,
+    every S seconds of wall time, and when forced. Multiples of K, not K steps after the
+    last one, so that a restarted run writes (and restarts its history) where the
+    uninterrupted run does."""
 
     def __init__(self, sim, params, output, runs, options_text):
         self.sim, self.output, self.runs = sim, output, runs
         self.path = params["checkpoint"]
         self.steps, self.seconds = params["checkpoint_steps"], params["checkpoint_seconds"]
         self.options_text = options_text
-        self.last_step = None
+        self.next_due = None
+        self.realization = None
         self.last_time = time.monotonic()
         self.comm = sim.grid.da.comm.tompi4py()
 
@@ -24,18 +28,22 @@ class Checkpoints:
         if not self.path:
             return
         step = ts.getStepNumber()
-        if self.last_step is None:
-            self.last_step = step
-        due = force or (self.steps and step - self.last_step >= self.steps)
+        if self.realization != self.sim.realization:  # a new (or the restored) realization
+            self.realization = self.sim.realization
+            self.next_due = self._after(step - 1)
+        due = force or (self.steps and step >= self.next_due)
         if self.seconds and not due:  # rank 0's clock decides, for every rank alike
             due = self.comm.bcast(time.monotonic() - self.last_time >= self.seconds, root=0)
         if not due:
             return
         ckpt.write(self.path, self.sim, ts, tracker, self.runs, self.output.rows(),
                    self.options_text)
-        self.last_step, self.last_time = step, time.monotonic()
+        self.next_due, self.last_time = self._after(step), time.monotonic()
         if self.sim.params["N"] == 0:
             ts.restartStep()  # the run that continues from here restarts its history here too
+
+    def _after(self, step):
+        return (step // self.steps + 1) * self.steps if self.steps else float("inf")
 
 
 def run_ensemble(sim, output, params, options_text, resume=None, world=None):

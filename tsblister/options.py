@@ -52,7 +52,7 @@ OPTIONS = (
            "face mobility: entropy 2 hi^2 hj^2/(hi + hj) or arithmetic (hi^3 + hj^3)/2",
            choices=("entropy", "arithmetic")),
     Option("newton_htol", "real", 1e-10,
-           "Newton has converged when max |dh| <= this * max |h| (or by -snes_rtol/-snes_atol)",
+           "Newton has converged when max |dh| <= this * max |h| (or |F| <= -snes_atol)",
            check=_positive()),
     # adhesion (docs/numerics.md: sign convention)
     Option("vdw", "real", 0.0, "van der Waals strength Gamma = A L^4/(B h0^4): p += Gamma/(3 h^3)",

@@ -81,6 +81,20 @@ def test_sigkill_then_restart_gives_the_uninterrupted_result(tmp_path, reference
     assert_same(fields(out), reference)
 
 
+def test_deterministic_stop_at_half_and_restart_is_bitwise(tmp_path):
+    """A run to T and a run to T/2 restarted to T: adaptive BDF2, the same bits."""
+    args = ["-options_file", ROOT / "options/n0.opts", "-blister_t_end", 1e-3, "-blister_quiet",
+            "-blister_checkpoint_steps", 30]
+    ref, out, ck = tmp_path / "ref.h5", tmp_path / "run.h5", tmp_path / "run.ckpt"
+    assert run_cli(*args, "-blister_checkpoint", tmp_path / "r.ckpt", "-blister_output",
+                   ref).returncode == 0
+    r = run_cli(*args, "-blister_checkpoint", ck, "-blister_stop_at", 2e-4, "-blister_output", out)
+    assert r.returncode == 0 and "stopped at t=" in r.stderr, r.stderr
+    r = run_cli(*args, "-blister_checkpoint", ck, "-blister_restart", ck, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    assert_same(fields(out), fields(ref))
+
+
 def test_deterministic_kill_and_restart_is_bitwise(tmp_path):
     """Adaptive BDF2: a checkpoint restarts the history, in both runs at the same steps."""
     args = ["-options_file", ROOT / "options/n0_2d.opts", "-da_grid_x", 31, "-da_grid_y", 31,

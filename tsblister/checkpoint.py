@@ -16,9 +16,9 @@ the three fields, 24 bytes a node, plus the rows kept so far) holds
 It is written to FILE.tmp, flushed, fsynced and renamed over FILE, so that a crash at any
 moment leaves the previous checkpoint intact. It is read with h5py only (no pickle, no
 eval). With noise it is written at a noise-interval boundary, where the theta step's state
-is U alone; deterministic runs restart the stepper's history where they write one (the
-run that reads it restarts there as well), so a continued run repeats the uninterrupted
-one bit for bit on the same rank count.
+is U alone; deterministic runs write at multiples of -blister_checkpoint_steps and restart
+the stepper's history there (the run that reads it restarts there as well), so a
+continued run repeats the uninterrupted one bit for bit on the same rank count.
 """
 
 import os

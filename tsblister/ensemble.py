@@ -25,8 +25,9 @@ class Checkpoints:
         self.comm = sim.grid.da.comm.tompi4py()
 
     def __call__(self, ts, tracker, force=False):
+        """Write a checkpoint if one is due; True if it did."""
         if not self.path:
-            return
+            return False
         step = ts.getStepNumber()
         if self.realization != self.sim.realization:  # a new (or the restored) realization
             self.realization = self.sim.realization
@@ -35,12 +36,13 @@ class Checkpoints:
         if self.seconds and not due:  # rank 0's clock decides, for every rank alike
             due = self.comm.bcast(time.monotonic() - self.last_time >= self.seconds, root=0)
         if not due:
-            return
+            return False
         ckpt.write(self.path, self.sim, ts, tracker, self.runs, self.output.rows(),
                    self.options_text)
         self.next_due, self.last_time = self._after(step), time.monotonic()
         if self.sim.params["N"] == 0:
             ts.restartStep()  # the run that continues from here restarts its history here too
+        return True
 
     def _after(self, step):
         return (step // self.steps + 1) * self.steps if self.steps else float("inf")

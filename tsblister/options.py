@@ -99,7 +99,8 @@ OPTIONS = (
            "... and at least every this many seconds of wall time (0: never)", check=_nonnegative()),
     Option("restart", "string", "", "continue the run saved in this checkpoint file"),
     Option("stop_at", "real", 0.0,
-           "stop at this time with a checkpoint, keeping the schedule of t_end (0: run to t_end)",
+           "stop at this time with a checkpoint (N = 0: at the next regular checkpoint), "
+           "keeping the schedule of t_end (0: run to t_end)",
            check=_nonnegative()),
 )
 

@@ -110,8 +110,12 @@ class Simulation:
                 return
             signalled = self._mpi.allreduce(_SIGNAL["number"], op=MPI.MAX)
             stop = signalled or (stop_at > 0 and t >= stop_at * (1 - 1e-12))
-            if checkpoint is not None:
-                checkpoint(ts, tracker, force=bool(stop))
+            # Deterministic runs stop at the next regular checkpoint after stop_at, where the
+            # uninterrupted run restarts its history too; noisy runs have none to restart.
+            force = bool(signalled) or (stop and p["N"] > 0)
+            wrote = checkpoint(ts, tracker, force=force) if checkpoint is not None else False
+            if stop and not signalled and p["N"] == 0 and p["checkpoint"] and not wrote:
+                stop = False
             if stop:
                 why = f"signal {signalled}" if signalled else f"-blister_stop_at {stop_at:g}"
                 raise Interrupted(f"realization {realization} stopped at t={t:.6e} "

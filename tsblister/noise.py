@@ -68,20 +68,18 @@ class FaceNoise:
         self.frozen = None  # (ghosted h at its start, face fluxes per axis as dh/dt)
         self.work = grid.da.createGlobalVec()
         self.work_local = grid.da.createLocalVec()
-        # Global node index of every ghosted node (padding included), wrapped when periodic.
-        idx = []
+        # Global node index of every ghosted node (padding included), wrapped when periodic,
+        # and whether it lies off the pinned boundary.
+        idx, interior = [], []
         for (s, e), n in zip(reversed(grid.ranges), reversed(grid.sizes)):
             i = np.arange(s - 1, e + 1)
             idx.append(i % n if grid.periodic else np.clip(i, 0, n - 1))
+            interior.append(np.ones(i.size, bool) if grid.periodic else (i > 0) & (i < n - 1))
         if grid.dim == 1:
             self.node_index = idx[0]
         else:
             self.node_index = idx[0][:, None] * grid.sizes[0] + idx[1][None, :]
         # Faces open to noise (both nodes off the pinned boundary), in the face layout.
-        interior = []
-        for (s, e), n in zip(reversed(grid.ranges), reversed(grid.sizes)):
-            i = np.arange(s - 1, e + 1)
-            interior.append(np.ones(i.size, bool) if grid.periodic else (i > 0) & (i < n - 1))
         inside = interior[0] if grid.dim == 1 else interior[0][:, None] & interior[1][None, :]
         self.open_faces = []
         self._owned_faces = []  # each face counted once: the rank owning its upper node

@@ -40,13 +40,11 @@ class SaveTracker:
     `stream` is an Output to append each row to as it comes (single runs), or None.
     """
 
-    def __init__(self, grid, diagnostics, params, counters, stream=None, label="",
-                 progress=True):
+    def __init__(self, grid, diagnostics, params, counters, stream=None, progress=True):
         self.grid = grid
         self.diagnostics = diagnostics
         self.counters = counters  # () -> {intervention name: cumulative count}
         self.stream = stream
-        self.label = label
         self.times = save_times(params)
         self.snapshot_every = params["snapshot_every"]
         self.quiet = params["quiet"] or not progress or grid.da.comm.getRank() != 0
@@ -71,7 +69,7 @@ class SaveTracker:
         if self.stream is not None:
             self.stream.append_row(t, values, h if snap else None, snap)
         if not self.quiet:
-            line = f"{self.label}t={t:.4e} mass={values['mass']:.10g} H={values['H']:.5g} " \
+            line = f"t={t:.4e} mass={values['mass']:.10g} H={values['H']:.5g} " \
                    f"R={values['R']:.5g}"
             if ts is not None:
                 line += (f" dt={ts.getTimeStep():.3e} steps={ts.getStepNumber()}"
@@ -97,9 +95,7 @@ class SaveTracker:
         """Continue from a checkpointed tracker state (checkpoint.read)."""
         self.next = state["next"]
         self.rows = {k: list(v) for k, v in state["rows"].items()}
-        self.snapshots = {"t": list(state["snapshots"]["t"]),
-                          "h": [None if self.stream is None and h is None else h
-                                for h in state["snapshots"]["h"]]}
+        self.snapshots = {k: list(v) for k, v in state["snapshots"].items()}
 
     @property
     def done(self):

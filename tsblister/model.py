@@ -43,6 +43,15 @@ def _difference(q, axis):
     return q[tuple(hi)] - q[tuple(lo)]
 
 
+def divergence(fluxes, spacing):
+    """D(q): per node, the sum over axes of the difference of its two face values over dx.
+
+    `fluxes` holds one face array per numpy axis (y, x), in the layout of `_pair`.
+    """
+    dim = len(fluxes)
+    return sum(_difference(q, axis) / spacing[dim - 1 - axis] for axis, q in enumerate(fluxes))
+
+
 def laplacian(f, spacing):
     """Compact Laplacian of a ghosted ([ny+2,] nx+2) array on its interior nodes."""
     dim = f.ndim
@@ -60,19 +69,18 @@ def flux_divergence(h, p, spacing, face_mobility, closed_faces=()):
     `closed_faces` lists (axis, face index) pairs that carry no flux (the boundary).
     """
     dim = h.ndim
-    out = 0.0
+    fluxes = []
     for axis in range(dim):
-        dx = spacing[dim - 1 - axis]
         h_lo, h_hi = _pair(h, axis, dim)
         p_lo, p_hi = _pair(p, axis, dim)
-        flux = face_mobility(h_lo, h_hi) * (p_hi - p_lo) / dx
+        flux = face_mobility(h_lo, h_hi) * (p_hi - p_lo) / spacing[dim - 1 - axis]
         for ax, k in closed_faces:
             if ax == axis:
                 idx = [slice(None)] * dim
                 idx[axis] = k
                 flux[tuple(idx)] = 0.0
-        out = out + _difference(flux, axis) / dx
-    return out
+        fluxes.append(flux)
+    return divergence(fluxes, spacing)
 
 
 def adhesion_pressure(h, vdw, spring, spring_length):
@@ -101,8 +109,7 @@ class Blister:
         self.local = grid.da.createLocalVec()
         self.boundary = grid.boundary_mask()
         self.noise_source = None  # implicit noise scheme: ghosted state -> dh/dt, owned nodes
-        self.adhesion = (params.get("vdw", 0.0), params.get("spring", 0.0),
-                         params.get("spring_length", 1.0))
+        self.adhesion = (params["vdw"], params["spring"], params["spring_length"])
 
     # ----- initial state -----
     def initial_height(self):

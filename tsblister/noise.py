@@ -23,7 +23,7 @@ conserves mass exactly; each scaled face is counted.
 import numpy as np
 
 from .grid import H
-from .model import _difference, _pair
+from .model import _pair, divergence
 
 _M0, _M1 = np.uint64(0xD2511F53), np.uint64(0xCD9E8D57)
 _W0, _W1 = 0x9E3779B9, 0xBB67AE85
@@ -153,12 +153,7 @@ class FaceNoise:
 
     def divergence(self, fluxes):
         """D(q) on the owned nodes, zero on the pinned boundary nodes (before the scales)."""
-        s = self.grid.spacing
-        dim = self.grid.dim
-        out = 0.0
-        for axis, q in enumerate(fluxes):
-            out = out + _difference(q, axis) / s[dim - 1 - axis]
-        out = np.array(out)
+        out = divergence(fluxes, self.grid.spacing)
         out[self.problem.boundary] = 0.0
         return out
 

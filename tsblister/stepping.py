@@ -18,7 +18,8 @@ Defaults are set here and everything can be overridden from an options file
   0: NEWTONLS also reports SNORM convergence when the line search fails with
   |dU| < stol |U|, which accepted steps with h <= 0.
 - Jacobian by finite-difference coloring of the DMDA stencil (no Jacobian is set; SNES
-  colors the DM matrix), LU (`-pc_type redundant` with LU inside on several ranks).
+  colors the DM matrix), or with -blister_jacobian analytic the assembled one of
+  jacobian.py; LU (`-pc_type redundant` with LU inside on several ranks).
 - A failed Newton solve is retried with a smaller step (TSAdapt), without limit on the
   count; the run stops when the step falls below -ts_adapt_dt_min.
 """
@@ -62,7 +63,10 @@ def make_ts(problem, params):
     # PETSc's own LU is serial; on several ranks each rank factors the whole system.
     parallel = da.comm.getSize() > 1
     snes.getKSP().getPC().setType(PETSc.PC.Type.REDUNDANT if parallel else PETSc.PC.Type.LU)
-    if problem.grid.periodic:
+    if params["jacobian"] == "analytic":
+        from .jacobian import set_analytic_jacobian
+        set_analytic_jacobian(ts, problem)  # no coloring
+    elif problem.grid.periodic:
         # The coloring of periodic DMDAs is only right for some node counts; coloring
         # through the assembled matrix structure is right for all.
         opts = PETSc.Options()

@@ -1,0 +1,224 @@
+"""The assembled analytic Jacobian of `Blister.ifunction` (-blister_jacobian analytic).
+
+J = dF/dU + shift dF/dUdot for the residual exactly as model.py writes it: interior rows,
+the pinned boundary rows (h_t = 0, psi = 0, p = p of the inward neighbour), closed faces,
+the periodic wrap (through the DMDA's ghost nodes), both face mobilities, the adhesion
+pressure and the faded implicit noise source (noise.FaceNoise.source).
+
+The sparsity pattern is built once, in DMDA ghosted-local indices, as COO entries that may
+repeat (PETSc sums repeated entries): each face contributes its own entries to its two nodes'
+h rows. Explicit zeros complete the DMDA's full stencil, the pattern of the FD matrix (the
+LU factorization is about twice as slow on the sparser exact pattern). Every call then only
+computes the values with numpy and hands them to Mat.setValuesCOO. Only owned rows are assembled; columns may be ghost nodes. The NaN domain
+check of the residual (h <= 0) has no derivative and is ignored.
+"""
+
+import numpy as np
+from petsc4py import PETSc
+
+from .grid import H, PSI, P
+from .model import _pair
+from .noise import FaceNoise
+
+
+def mobility_derivatives(kind):
+    """(m, dm/da, dm/db) of the face mobility m(a, b) of model.mobility."""
+    if kind == "arithmetic":
+        return (lambda a, b: 0.5 * (a ** 3 + b ** 3),
+                lambda a, b: 1.5 * a ** 2,
+                lambda a, b: 1.5 * b ** 2)
+    if kind == "entropy":
+        return (lambda a, b: 2.0 * a ** 2 * b ** 2 / (a + b),
+                lambda a, b: 2.0 * a * b ** 2 * (a + 2.0 * b) / (a + b) ** 2,
+                lambda a, b: 2.0 * a ** 2 * b * (b + 2.0 * a) / (a + b) ** 2)
+    raise ValueError(kind)
+
+
+def adhesion_derivative(h, vdw, spring):
+    """d p_adhesion / dh of model.adhesion_pressure: -vdw/h^4 + spring."""
+    d = 0.0
+    if vdw:
+        d = d - vdw / h ** 4
+    if spring:
+        d = d + spring
+    return d
+
+
+def fade_derivative(h, h0, floor):
+    """dr/dh of the noise fade r = clip(h/(floor h0), 0, 1) (1 where h0 <= 0)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(h0 > 0, 1.0 / (floor * h0), 0.0)
+    s = h * scale
+    return np.where((s > 0) & (s < 1), scale, 0.0)
+
+
+def _shifted(a, axis, offset):
+    """The interior block of a ghosted array moved by `offset` nodes along `axis`."""
+    idx = [slice(1, -1)] * a.ndim
+    n = a.shape[axis]
+    idx[axis] = slice(1 + offset, n - 1 + offset)
+    return a[tuple(idx)]
+
+
+class AnalyticJacobian:
+    """TS IJacobian callback with its matrix (`matrix`, from the DMDA, COO-preallocated)."""
+
+    def __init__(self, problem):
+        self.problem = problem
+        self.grid = g = problem.grid
+        self.dim = g.dim
+        self.m, self.m_a, self.m_b = mobility_derivatives(problem.params["mobility"])
+        self.local = g.da.createLocalVec()
+        # Local node index of every node of the padded ghosted block; -1 on the padding
+        # at a physical boundary, which the DMDA's local vector does not hold.
+        nodes = np.arange(int(np.prod(g.local_shape[:-1]))).reshape(g.local_shape[:-1])
+        self.node = np.pad(nodes, g.pad[:-1], constant_values=-1)
+        shape = self.node.shape
+        core = (slice(1, -1),) * self.dim
+        owned = np.zeros(shape, bool)
+        owned[core] = True
+        boundary = np.zeros(shape, bool)
+        boundary[core] = problem.boundary
+        self.owned, self.interior = owned, owned & ~boundary
+        self.boundary_core = problem.boundary
+        # Inward neighbour of each pinned boundary node, written in slab order as the
+        # residual does (a corner takes the last slab's, its x neighbour).
+        self.neighbour = np.full(g.owned_shape[:-1], -1)
+        for own, nb in g.boundary_slabs:
+            self.neighbour[own] = self.node[nb]
+        # Faces that carry flux (model.flux_divergence zeroes the closed ones).
+        self.open = []
+        for axis in range(self.dim):
+            lo, _ = _pair(self.node, axis, self.dim)
+            o = np.ones(lo.shape, bool)
+            for ax, k in g.closed_faces:
+                if ax == axis:
+                    idx = [slice(None)] * self.dim
+                    idx[axis] = k
+                    o[tuple(idx)] = False
+            self.open.append(o)
+        self._pattern()
+
+    # ----- the entries -----
+    def _blocks(self, gu, shift):
+        """Yield (row field, row nodes, row mask, column field, column nodes, values).
+
+        The same blocks in the same order on every call; masks are static. Values may be
+        scalars (broadcast to the node arrays).
+        """
+        g, dim, node, s = self.grid, self.dim, self.node, self.grid.spacing
+        core = (slice(1, -1),) * dim
+        c = node[core]
+        every = self.owned[core]
+        inner = self.interior[core]
+        h, psi, p = gu[..., H], gu[..., PSI], gu[..., P]
+        # d/dUdot of the h rows (interior and boundary), and the unit diagonals of psi, p.
+        yield H, c, every, H, c, shift
+        yield PSI, c, every, PSI, c, 1.0
+        yield P, c, every, P, c, 1.0
+        # h rows: -D(Q) with the face quantity Q = m(h_lo, h_hi)(p_hi - p_lo)/dx + noise.
+        noise = self._noise()
+        for axis in range(dim):
+            dx = s[dim - 1 - axis]
+            n_lo, n_hi = _pair(node, axis, dim)
+            ok_lo, ok_hi = _pair(self.interior, axis, dim)
+            h_lo, h_hi = _pair(h, axis, dim)
+            p_lo, p_hi = _pair(p, axis, dim)
+            grad = (p_hi - p_lo) / dx
+            dq_dh_lo = self.m_a(h_lo, h_hi) * grad
+            dq_dh_hi = self.m_b(h_lo, h_hi) * grad
+            dq_dp_hi = self.m(h_lo, h_hi) / dx
+            if noise is not None:
+                q = noise[1][axis]
+                r_lo, r_hi = _pair(fade_derivative(h, noise[0], noise[2]), axis, dim)
+                dq_dh_lo = dq_dh_lo + np.where(q > 0, 0.0, q * r_lo)
+                dq_dh_hi = dq_dh_hi + np.where(q > 0, q * r_hi, 0.0)
+            o = self.open[axis]
+            for rows, ok, sign in ((n_lo, ok_lo, -1.0 / dx), (n_hi, ok_hi, 1.0 / dx)):
+                yield H, rows, ok & o, H, n_lo, sign * dq_dh_lo
+                yield H, rows, ok & o, H, n_hi, sign * dq_dh_hi
+                yield H, rows, ok & o, P, n_lo, -sign * dq_dp_hi
+                yield H, rows, ok & o, P, n_hi, sign * dq_dp_hi
+        # psi rows: psi - lap h; p rows: p - lap psi - p_adhesion(h).
+        diag = sum(2.0 / dx ** 2 for dx in s)
+        yield PSI, c, inner, H, c, diag
+        yield P, c, inner, PSI, c, diag
+        for axis in range(dim):
+            dx2 = s[dim - 1 - axis] ** 2
+            for offset in (-1, 1):
+                nb = _shifted(node, axis, offset)
+                yield PSI, c, inner, H, nb, -1.0 / dx2
+                yield P, c, inner, PSI, nb, -1.0 / dx2
+        vdw, spring, _ = self.problem.adhesion
+        if vdw or spring:
+            yield P, c, inner, H, c, -adhesion_derivative(h[core], vdw, spring)
+        # Pinned boundary: p rows p - p(inward neighbour) (psi and h rows are diagonals).
+        if g.boundary_slabs:
+            yield P, c, self.boundary_core, P, self.neighbour, -1.0
+
+    def _noise(self):
+        """(h at the interval start, frozen face fluxes, floor) of the implicit noise source."""
+        source = self.problem.noise_source
+        if source is None:
+            return None
+        noise = getattr(source, "__self__", None)
+        if not isinstance(noise, FaceNoise):
+            raise TypeError("analytic Jacobian: problem.noise_source must be FaceNoise.source")
+        h0, fluxes = noise.frozen
+        return h0, fluxes, noise.floor
+
+    def _pattern(self):
+        """COO rows and columns (ghosted-local dof indices) and the entries kept per block."""
+        shape = self.node.shape + (3,)
+        rows, cols, self.keep = [], [], []
+        for rf, rn, ok, cf, cn, _ in self._blocks(np.ones(shape), 1.0):
+            keep = np.broadcast_to(ok, rn.shape) & (rn >= 0) & (cn >= 0)
+            idx = np.flatnonzero(keep)
+            self.keep.append(idx)
+            rows.append(3 * rn.ravel()[idx] + rf)
+            cols.append(3 * cn.ravel()[idx] + cf)
+        # Explicit zeros fill in the DMDA's full stencil (all 3 x 3 field couplings at the
+        # star points), as in the FD matrix: its rows come in identical triples, which the
+        # LU factorization runs twice as fast on (I-nodes) as on the sparser exact pattern.
+        core = (slice(1, -1),) * self.dim
+        points = [self.node[core]] + [_shifted(self.node, axis, offset)
+                                      for axis in range(self.dim) for offset in (-1, 1)]
+        c = self.node[core].ravel()
+        for nb in points:
+            ok = nb.ravel() >= 0
+            for rf in range(3):
+                for cf in range(3):
+                    rows.append(3 * c[ok] + rf)
+                    cols.append(3 * nb.ravel()[ok] + cf)
+        self.zeros = np.zeros(sum(r.size for r in rows) - sum(k.size for k in self.keep))
+        self.rows = np.concatenate(rows).astype(PETSc.IntType)
+        self.cols = np.concatenate(cols).astype(PETSc.IntType)
+        self.matrix = self.grid.da.createMat()
+        self.matrix.setPreallocationCOOLocal(self.rows.copy(), self.cols.copy())
+        self.matrix.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+
+    def values(self, gu, shift):
+        """The COO values at the ghosted (padded) state gu, in the order of the pattern."""
+        out = []
+        for (_, rn, _, _, _, v), idx in zip(self._blocks(gu, shift), self.keep):
+            out.append(np.broadcast_to(v, rn.shape).ravel()[idx])
+        out.append(self.zeros)
+        return np.concatenate(out)
+
+    def assemble(self, U, shift, mat):
+        """Write J(U) + shift dF/dUdot into `mat` (a matrix of this pattern)."""
+        gu = self.grid.ghosted(U, self.local)
+        mat.setValuesCOO(self.values(gu, shift), addv=PETSc.InsertMode.INSERT_VALUES)
+
+    def __call__(self, ts, t, U, Udot, shift, J, Pmat):
+        """TS IJacobian callback."""
+        self.assemble(U, shift, Pmat)
+        if J.handle != Pmat.handle:
+            J.assemble()
+
+
+def set_analytic_jacobian(ts, problem):
+    """Give `ts` the analytic IJacobian (SNES then builds no coloring)."""
+    jac = AnalyticJacobian(problem)
+    ts.setIJacobian(jac, jac.matrix, jac.matrix)
+    return jac

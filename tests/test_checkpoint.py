@@ -96,10 +96,12 @@ def test_deterministic_stop_at_half_and_restart_is_bitwise(tmp_path):
 
 
 def test_deterministic_kill_and_restart_is_bitwise(tmp_path):
-    """Adaptive BDF2: a checkpoint restarts the history, in both runs at the same steps."""
+    """Adaptive BDF2: a checkpoint restarts the history, in both runs at the same steps.
+    (With direct solves: a lagged preconditioner, the 2D default, is rebuilt by the restarted
+    run at other iterations, and the runs then agree to the linear tolerance only.)"""
     args = ["-options_file", ROOT / "options/n0_2d.opts", "-da_grid_x", 31, "-da_grid_y", 31,
             "-blister_t_end", 1e-3, "-blister_nsave", 10, "-blister_quiet",
-            "-blister_checkpoint_steps", 10]
+            "-blister_checkpoint_steps", 10, "-options_file", ROOT / "options/stack_lu.opts"]
     ref = tmp_path / "ref.h5"
     r = run_cli(*args, "-blister_checkpoint", tmp_path / "ref.ckpt", "-blister_output", ref)
     assert r.returncode == 0, r.stderr

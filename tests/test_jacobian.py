@@ -3,7 +3,7 @@
 In process (one rank): every entry of the assembled J = dF/dU + shift dF/dUdot against a
 dense central-difference Jacobian of `Blister.ifunction`, on small grids (nx != ny in 2D, so
 that swapped axes show), for both mobilities, pinned and periodic, a smooth and a rough
-state, springs, van der Waals and the faded implicit noise source. Deliberately wrong
+state, springs, van der Waals, the Ito drift and the faded implicit noise source. Deliberately wrong
 derivatives (1% off) must be caught. Measured on these cases: the worst entry uses at most
 4e-3 of its tolerance; a 1% error exceeds it 5e3 to 1e4 times. Through the command line: PETSc's -snes_test_jacobian
 on 1 and 2 ranks, and the same H(t) with -blister_jacobian fd and analytic.
@@ -150,10 +150,10 @@ def _scaled(function, factor):
 
 @pytest.mark.parametrize("dim", [1, 2])
 @pytest.mark.parametrize("wrong", ["mobility entropy", "mobility arithmetic", "adhesion",
-                                   "fade", "pinned p row"])
+                                   "fade", "ito entropy", "ito arithmetic", "pinned p row"])
 def test_wrong_derivative_is_caught(petsc_options, monkeypatch, dim, wrong):
     """Each derivative, 1% off, fails the comparison: the tolerance is not too loose."""
-    mobility = wrong.split()[-1] if wrong.startswith("mobility") else "entropy"
+    mobility = wrong.split()[-1] if wrong.startswith(("mobility", "ito")) else "entropy"
     model = build(petsc_options, dim, "pinned", mobility, vdw=2.0, N=8)
     U = with_noise(model, state(model, "noisy"))
     assert compare(model, U) <= 1.0
@@ -161,6 +161,10 @@ def test_wrong_derivative_is_caught(petsc_options, monkeypatch, dim, wrong):
         right = jacobian.mobility_derivatives
         monkeypatch.setattr(jacobian, "mobility_derivatives",
                             lambda kind: (lambda m, ma, mb: (m, _scaled(ma, 1.01), mb))(*right(kind)))
+    elif wrong.startswith("ito"):
+        right = jacobian.skew_derivatives
+        monkeypatch.setattr(jacobian, "skew_derivatives",
+                            lambda kind: (lambda sa, sb: (_scaled(sa, 1.01), sb))(*right(kind)))
     elif wrong == "adhesion":
         monkeypatch.setattr(jacobian, "adhesion_derivative",
                             _scaled(jacobian.adhesion_derivative, 1.01))

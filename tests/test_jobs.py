@@ -30,3 +30,26 @@ def test_slurm_template_runs_locally_and_restarts(tmp_path):
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "finished" and f.attrs["restarts"] == 1
         assert f.attrs["mpi_ranks"] == 2
+
+
+@pytest.mark.mpi
+def test_quick_campaign_makes_every_figure_and_the_table(tmp_path):
+    """jobs/reproduce.sh --quick: both campaigns (small), the four figures and the table."""
+    env = dict(os.environ, PATH=f"{BIN}:{os.environ['PATH']}", OUT=str(tmp_path),
+               PYTHON=str(BIN / "python"), LAUNCH=f"{BIN}/mpiexec -n 2")
+    r = subprocess.run(["bash", str(ROOT / "jobs/reproduce.sh"), "--quick"], env=env,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    for n in (2, 3, 4, 5):
+        for ext in ("png", "pdf"):
+            assert (tmp_path / "figures" / f"fig{n}.{ext}").stat().st_size > 0
+    table = (tmp_path / "table.md").read_text()
+    for name in ("fig2_N0", "fig2_N1", "fig35_N0", "fig35_N2.5", "fig35_N8"):
+        assert f"{name}.h5" in table
+    assert "reproduce:" in r.stdout and "s in all" in r.stdout
+
+
+def test_campaign_refuses_unknown_arguments():
+    r = subprocess.run(["bash", str(ROOT / "jobs/fig35.sh"), "--fast"], capture_output=True,
+                       text=True)
+    assert r.returncode == 2 and "unknown argument '--fast'" in r.stderr

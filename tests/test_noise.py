@@ -106,7 +106,8 @@ def _one_step(sim, U, t0, step0, dt):
 
 @pytest.mark.parametrize("theta", [1.0, 0.5])
 def test_integrator_keeps_the_post_step_increment(petsc_options, theta):
-    """One and two noisy steps equal deterministic steps plus increments computed by hand."""
+    """One and two noisy steps equal deterministic steps (with the Ito drift) plus
+    increments computed by hand."""
     dt = 1e-8
     common = dict(theta=theta, N=8, noise_scheme="explicit", dt=dt, nsave=2, save="linear",
                   seed=5, newton_htol=1e-13)
@@ -115,7 +116,7 @@ def test_integrator_keeps_the_post_step_increment(petsc_options, theta):
     tracker = noisy.run(0, progress=False)
     h_run = [np.asarray(h) for h in tracker.snapshots["h"][1:]]
     assert noisy.ts.getStepNumber() == 2 and tracker.rows["snes_failures"][-1] == 0
-    hand = simulation(petsc_options, 1, 41, t_end=2 * dt, **dict(common, N=0))
+    hand = simulation(petsc_options, 1, 41, t_end=2 * dt, **common)  # hooks off in _one_step
     U = hand.problem.initial_state()
     for step in (0, 1):
         _one_step(hand, U, step * dt, step, dt)
@@ -175,3 +176,48 @@ def test_noise_refuses_bdf_and_adaptive_steps(tmp_path):
         assert r.returncode == 2 and needle in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
         assert not out.exists()
+
+
+@pytest.mark.parametrize("mobility", ["entropy", "arithmetic"])
+@pytest.mark.parametrize("dim, bc", [(1, "pinned"), (1, "periodic"), (2, "pinned"), (2, "periodic")])
+def test_ito_drift_is_the_divergence_of_the_mobility_matrix(petsc_options, dim, bc, mobility):
+    """ito_drift = (N^2/2) sum_j dA_ij/dh_j, with A(h) read off the deterministic flux
+    (div(m grad p) = -dV A(h) p, the operator whose noise has covariance N^2 dt A) and
+    differentiated numerically: independent of the closed-form dm/da - dm/db."""
+    from tsblister.grid import H, P
+    from tsblister.model import flux_divergence, ito_drift
+
+    N = 3.0
+    sim = simulation(petsc_options, dim, 9 if dim == 1 else 6, bc=bc, mobility=mobility, N=N)
+    grid, model = sim.grid, sim.problem
+    U = model.initial_state()
+    u = grid.owned(U, readonly=False)
+    rng = np.random.default_rng(1)
+    u[..., H] = rng.uniform(0.2, 1.5, u[..., H].shape)
+    h = u[..., H].copy()
+    shape, size = h.shape, h.size
+
+    def A(hv):
+        cols = []
+        for j in range(size):
+            w = grid.owned(U, readonly=False)
+            w[..., H] = hv.reshape(shape)
+            w[..., P] = np.eye(size)[j].reshape(shape)
+            g = grid.ghosted(U, model.local)
+            cols.append(-flux_divergence(g[..., H], g[..., P], grid.spacing, model.face_mobility,
+                                         grid.closed_faces).ravel() / grid.dV)
+        return np.array(cols).T
+
+    d = 1e-6
+    expected = np.zeros(size)
+    for j in range(size):
+        e = np.zeros(size)
+        e[j] = d
+        expected += (A(h.ravel() + e)[:, j] - A(h.ravel() - e)[:, j]) / (2 * d)
+    expected *= N ** 2 / 2
+    w = grid.owned(U, readonly=False)
+    w[..., H] = h
+    g = grid.ghosted(U, model.local)
+    got = ito_drift(g[..., H], grid.spacing, N, model.skew, grid.closed_faces).ravel()
+    assert np.abs(expected).max() > 1.0
+    np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-7 * np.abs(expected).max())

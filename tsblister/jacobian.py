@@ -3,7 +3,7 @@
 J = dF/dU + shift dF/dUdot for the residual exactly as model.py writes it: interior rows,
 the pinned boundary rows (h_t = 0, psi = 0, p = p of the inward neighbour), closed faces,
 the periodic wrap (through the DMDA's ghost nodes), both face mobilities, the adhesion
-pressure and the faded implicit noise source (noise.FaceNoise.source).
+pressure, the Ito drift and the faded implicit noise source (noise.FaceNoise.source).
 
 The sparsity pattern is built once, in DMDA ghosted-local indices, as COO entries that may
 repeat (PETSc sums repeated entries): each face contributes its own entries to its two nodes'
@@ -31,6 +31,16 @@ def mobility_derivatives(kind):
         return (lambda a, b: 2.0 * a ** 2 * b ** 2 / (a + b),
                 lambda a, b: 2.0 * a * b ** 2 * (a + 2.0 * b) / (a + b) ** 2,
                 lambda a, b: 2.0 * a ** 2 * b * (b + 2.0 * a) / (a + b) ** 2)
+    raise ValueError(kind)
+
+
+def skew_derivatives(kind):
+    """(ds/da, ds/db) of model.mobility_skew s(a, b) = dm/da - dm/db."""
+    if kind == "arithmetic":
+        return lambda a, b: 3.0 * a, lambda a, b: -3.0 * b
+    if kind == "entropy":
+        return (lambda a, b: 4.0 * b * (b * b - 2.0 * a * b - a * a) / (a + b) ** 2,
+                lambda a, b: 4.0 * a * (b * b + 2.0 * a * b - a * a) / (a + b) ** 2)
     raise ValueError(kind)
 
 
@@ -68,6 +78,7 @@ class AnalyticJacobian:
         self.grid = g = problem.grid
         self.dim = g.dim
         self.m, self.m_a, self.m_b = mobility_derivatives(problem.params["mobility"])
+        self.s_a, self.s_b = skew_derivatives(problem.params["mobility"])
         self.local = g.da.createLocalVec()
         # Local node index of every node of the padded ghosted block; -1 on the padding
         # at a physical boundary, which the DMDA's local vector does not hold.
@@ -116,8 +127,10 @@ class AnalyticJacobian:
         yield H, c, every, H, c, shift
         yield PSI, c, every, PSI, c, 1.0
         yield P, c, every, P, c, 1.0
-        # h rows: -D(Q) with the face quantity Q = m(h_lo, h_hi)(p_hi - p_lo)/dx + noise.
+        # h rows: -D(Q) with the face quantity Q = m(h_lo, h_hi)(p_hi - p_lo)/dx + noise
+        # + the Ito drift's (N^2/(2 dV)) s(h_lo, h_hi)/dx.
         noise = self._noise()
+        ito = 0.5 * self.problem.params["N"] ** 2 / g.dV if self.problem.ito else 0.0
         for axis in range(dim):
             dx = s[dim - 1 - axis]
             n_lo, n_hi = _pair(node, axis, dim)
@@ -128,6 +141,9 @@ class AnalyticJacobian:
             dq_dh_lo = self.m_a(h_lo, h_hi) * grad
             dq_dh_hi = self.m_b(h_lo, h_hi) * grad
             dq_dp_hi = self.m(h_lo, h_hi) / dx
+            if ito:
+                dq_dh_lo = dq_dh_lo + ito / dx * self.s_a(h_lo, h_hi)
+                dq_dh_hi = dq_dh_hi + ito / dx * self.s_b(h_lo, h_hi)
             if noise is not None:
                 q = noise[1][axis]
                 r_lo, r_hi = _pair(fade_derivative(h, noise[0], noise[2]), axis, dim)

@@ -1,10 +1,12 @@
 """The elastohydrodynamic thin-film equation as a three-field implicit residual.
 
-    h_t = div(m(h) grad p),   psi = lap h,   p = lap psi + p_adhesion(h)
+    h_t = div(m(h) grad p) [+ Ito drift + noise],   psi = lap h,   p = lap psi + p_adhesion(h)
 
 on the nodes of a `Grid`: compact second differences for lap, and a conservative flux
 divergence with face fluxes m_f (p_j - p_i)/dx. The face mobility m_f (`mobility`) is
-either the arithmetic mean of h^3 or the entropy mean 2 hi^2 hj^2/(hi + hj).
+either the arithmetic mean of h^3 or the entropy mean 2 hi^2 hj^2/(hi + hj). With noise
+(N > 0) the h rows also hold the Ito drift of the face noise (`ito_drift`) and, in the
+implicit noise scheme, the frozen noise as a source (noise.py).
 
 Pinned boundary (rows written where they belong): h_t = 0 keeps h at its initial value,
 psi = 0, and p equals its inward neighbour (zero normal gradient). The faces between a
@@ -63,6 +65,16 @@ def laplacian(f, spacing):
     return out
 
 
+def _close(q, axis, closed_faces):
+    """Zero the face values of `q` (faces along `axis`) that are closed (the boundary)."""
+    for ax, k in closed_faces:
+        if ax == axis:
+            idx = [slice(None)] * q.ndim
+            idx[axis] = k
+            q[tuple(idx)] = 0.0
+    return q
+
+
 def flux_divergence(h, p, spacing, face_mobility, closed_faces=()):
     """div(m grad p) on interior nodes: sum over axes of the difference of face fluxes.
 
@@ -74,13 +86,35 @@ def flux_divergence(h, p, spacing, face_mobility, closed_faces=()):
         h_lo, h_hi = _pair(h, axis, dim)
         p_lo, p_hi = _pair(p, axis, dim)
         flux = face_mobility(h_lo, h_hi) * (p_hi - p_lo) / spacing[dim - 1 - axis]
-        for ax, k in closed_faces:
-            if ax == axis:
-                idx = [slice(None)] * dim
-                idx[axis] = k
-                flux[tuple(idx)] = 0.0
-        fluxes.append(flux)
+        fluxes.append(_close(flux, axis, closed_faces))
     return divergence(fluxes, spacing)
+
+
+def mobility_skew(kind):
+    """dm/dh_lo - dm/dh_hi of the face mobility m(h_lo, h_hi): the Ito drift's face term."""
+    if kind == "arithmetic":
+        return lambda a, b: 1.5 * (a ** 2 - b ** 2)
+    if kind == "entropy":
+        return lambda a, b: 4.0 * a * b * (b - a) / (a + b)
+    raise ValueError(kind)
+
+
+def ito_drift(h, spacing, N, skew, closed_faces=()):
+    """The Ito drift kT sum_j dA_ij/dh_j, kT = N^2/2, of the face noise.
+
+    The noise increment has covariance N^2 dt A with A = D diag(m_f) D^T / dV, the same A
+    whose gradient flow -A dE/dh is the deterministic flux (E = dV sum (lap h)^2 / 2). The
+    Gibbs measure exp(-E/kT) is invariant only with this drift (Gess, Gvalani, Kunick and
+    Otto 2023); without it Ito noise piles the density up where the mobility vanishes.
+    Per node it is (N^2/(2 dV)) D(c) with c_f = (dm_f/dh_lo - dm_f/dh_hi)/dx on open faces.
+    """
+    dim = h.ndim
+    faces = []
+    for axis in range(dim):
+        h_lo, h_hi = _pair(h, axis, dim)
+        c = skew(h_lo, h_hi) / spacing[dim - 1 - axis]
+        faces.append(_close(c, axis, closed_faces))
+    return 0.5 * N ** 2 / float(np.prod(spacing)) * divergence(faces, spacing)
 
 
 def adhesion_pressure(h, vdw, spring, spring_length):
@@ -106,6 +140,8 @@ class Blister:
         self.grid = grid
         self.params = params
         self.face_mobility = mobility(params["mobility"])
+        self.skew = mobility_skew(params["mobility"])
+        self.ito = params["N"] > 0 and params["ito_correction"]
         self.local = grid.da.createLocalVec()
         self.boundary = grid.boundary_mask()
         self.noise_source = None  # implicit noise scheme: ghosted state -> dh/dt, owned nodes
@@ -151,6 +187,8 @@ class Blister:
         h, psi, p = gu[..., H], gu[..., PSI], gu[..., P]
         f[..., H] = udot[..., H] - flux_divergence(h, p, s, self.face_mobility,
                                                            self.grid.closed_faces)
+        if self.ito:
+            f[..., H] -= ito_drift(h, s, self.params["N"], self.skew, self.grid.closed_faces)
         f[..., PSI] = psi[core] - laplacian(h, s)
         f[..., P] = p[core] - laplacian(psi, s) - adhesion_pressure(h[core], *self.adhesion)
         if self.grid.boundary_slabs:

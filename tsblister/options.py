@@ -51,7 +51,7 @@ OPTIONS = (
     Option("mobility", "choice", "entropy",
            "face mobility: entropy 2 hi^2 hj^2/(hi + hj) or arithmetic (hi^3 + hj^3)/2",
            choices=("entropy", "arithmetic")),
-    Option("jacobian", "choice", "fd",
+    Option("jacobian", "choice", "analytic",
            "Newton's Jacobian: finite-difference coloring, or assembled analytic",
            choices=("fd", "analytic")),
     Option("newton_htol", "real", 1e-10,
@@ -66,6 +66,9 @@ OPTIONS = (
            check=_positive()),
     # noise
     Option("N", "real", 0.0, "noise strength N = sqrt(2 kT L^2/(B h0^2))", check=_nonnegative()),
+    Option("ito_correction", "bool", True,
+           "with noise, add the Ito drift (N^2/2) sum_j dA_ij/dh_j that keeps the Gibbs "
+           "measure invariant (docs/noise.md)"),
     Option("noise_scheme", "choice", "implicit",
            "implicit: frozen increment as a source in the step; explicit: added after it",
            choices=("implicit", "explicit")),

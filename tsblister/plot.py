@@ -510,6 +510,7 @@ def fig4(camp, args):
         for sign in (-1, 1):
             ax.plot(XR[:, 0] + sign * FRONT[1] * XR[:, 1], t, c="C1", ls="--", lw=1.2)
         ax.set_yscale("log")
+        ax.set_xlim(r.x[0], r.x[-1])  # the front line may leave the domain
         ax.set_xlabel("$x$")
         what = "one realization" if r.M > 1 else "single run"
         ax.set_title(f"$h(x, t)$, {r.label()}, {what}")

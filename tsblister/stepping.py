@@ -17,9 +17,10 @@ Defaults are set here and everything can be overridden from an options file
   -snes_atol and -snes_max_it as PETSc has them; -snes_rtol is not used. -snes_stol is
   0: NEWTONLS also reports SNORM convergence when the line search fails with
   |dU| < stol |U|, which accepted steps with h <= 0.
-- Jacobian by finite-difference coloring of the DMDA stencil (no Jacobian is set; SNES
-  colors the DM matrix), or with -blister_jacobian analytic the assembled one of
-  jacobian.py; LU (`-pc_type redundant` with LU inside on several ranks).
+- Jacobian assembled analytically (jacobian.py; -blister_jacobian fd: finite-difference
+  coloring of the DMDA stencil, SNES colors the DM matrix). Linear solver: the stack
+  docs/performance.md found fastest (`default_linear_solver`), unless -ksp_type or
+  -pc_type say otherwise.
 - A failed Newton solve is retried with a smaller step (TSAdapt), without limit on the
   count; the run stops when the step falls below -ts_adapt_dt_min.
 """
@@ -59,10 +60,7 @@ def make_ts(problem, params):
     # stol must be 0: NEWTONLS declares "CONVERGED_SNORM_RELATIVE" whenever the line search
     # fails (e.g. a NaN residual from h <= 0) and |dU| < stol |U|, and |U| is dominated by p.
     snes.setTolerances(stol=0.0)
-    snes.getKSP().setType(PETSc.KSP.Type.PREONLY)
-    # PETSc's own LU is serial; on several ranks each rank factors the whole system.
-    parallel = da.comm.getSize() > 1
-    snes.getKSP().getPC().setType(PETSc.PC.Type.REDUNDANT if parallel else PETSc.PC.Type.LU)
+    default_linear_solver(snes.getKSP(), problem.grid)
     if params["jacobian"] == "analytic":
         from .jacobian import set_analytic_jacobian
         set_analytic_jacobian(ts, problem)  # no coloring
@@ -83,6 +81,35 @@ def make_ts(problem, params):
         check_one_step(ts)
     restrict_tolerances_to_h(ts, da)
     return ts
+
+
+# The stacks docs/performance.md found fastest (used unless -ksp_type or -pc_type is given):
+# 1D: LU at every Newton iteration (PCREDUNDANT on several ranks: PETSc's LU is serial);
+# 2D on 1 rank: LU lagged over Newton iterations and steps under GMRES
+# (options/stack_lagged_lu.opts; 1.8 to 2.9 times faster than LU from 41^2 to 161^2);
+# 2D on several ranks: GMRES with additive Schwarz and LU blocks (options/stack_asm.opts;
+# 1.95 times faster on 2 ranks than on 1 at 161^2).
+LAGGED_LU = {"ksp_type": "gmres", "ksp_rtol": "1e-8", "ksp_max_it": "100", "pc_type": "lu",
+             "snes_lag_preconditioner": "20", "snes_lag_preconditioner_persists": "1"}
+ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-8", "ksp_max_it": "200", "pc_type": "asm",
+       "pc_asm_overlap": "3", "sub_pc_type": "lu"}
+
+
+def default_linear_solver(ksp, grid):
+    """Put the default stack of the grid's dimension and rank count in the options database
+    (where the options of the run and `-options_left` see it); a given -ksp_type or -pc_type
+    replaces the whole default."""
+    opts = PETSc.Options()
+    if opts.hasName("ksp_type") or opts.hasName("pc_type"):
+        return
+    parallel = grid.da.comm.getSize() > 1
+    if grid.dim == 2:
+        for key, value in (ASM if parallel else LAGGED_LU).items():
+            if not opts.hasName(key):
+                opts.setValue(key, value)
+        return
+    ksp.setType(PETSc.KSP.Type.PREONLY)
+    ksp.getPC().setType(PETSc.PC.Type.REDUNDANT if parallel else PETSc.PC.Type.LU)
 
 
 def fixed_step_for_noise():

@@ -1,0 +1,196 @@
+"""tsblister's benchmark: prints tables and writes them to docs/performance.md.
+
+    python bench/bench.py                   # the full benchmark (18 min on 2 cores)
+    python bench/bench.py --quick --out -   # a smoke test of every part (a few minutes; stdout)
+
+1. Cost of a noisy step per grid and solver stack (1 rank): wall time per step after one
+   warm-up step, Newton and Krylov iterations per step, failed Newton solves, peak memory.
+2. Deterministic runs against SciPy's solve_ivp(method="BDF", jac_sparsity=...) on the
+   same grid, initial condition and tolerances (bench/scipy_reference.py).
+3. 2D 161^2: 1 rank against 2 ranks.
+
+Each case runs in its own process (bench/case.py) with a time limit; a case that fails or
+runs out of time is reported as such in the table, not left out.
+"""
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+sys.path.insert(0, str(ROOT / "bench"))
+import scipy_reference  # noqa: E402
+
+STACKS = {
+    "LU (fd coloring)": ["-options_file", "options/stack_lu.opts", "-blister_jacobian", "fd"],
+    "LU": ["-options_file", "options/stack_lu.opts"],
+    "lagged LU + GMRES": ["-options_file", "options/stack_lagged_lu.opts"],
+    "MG (Galerkin)": ["-options_file", "options/stack_mg.opts"],
+    "pyamg SA + GMRES": ["-options_file", "options/stack_pyamg.opts"],
+}
+# Noisy step: N = 8 in 1D, N = 1 in 2D, at a fixed dt that keeps the relative noise of the
+# eps film modest on every grid; steps measured after one warm-up step.
+NOISY = {1: dict(N=8, dt=1e-8), 2: dict(N=1, dt=1e-9)}
+GRIDS = {1: [101, 201, 401, 801], 2: [41, 81, 161, 321]}
+STEPS = {101: 200, 201: 200, 401: 200, 801: 200, 41: 20, 81: 10, 161: 5, 321: 3}
+QUICK = dict(grids={1: [101], 2: [41]}, steps={101: 20, 41: 3})
+
+
+def run_case(args, ranks=1, warm=1, timeout=600):
+    """Run bench/case.py with PETSc options `args`; its JSON result, or {'error': why}."""
+    cmd = [sys.executable, str(ROOT / "bench/case.py"), str(warm), *map(str, args),
+           "-blister_quiet"]
+    if ranks > 1:
+        cmd = [str(BIN / "mpiexec"), "-n", str(ranks), *cmd]
+    env = dict(os.environ, PATH=f"{BIN}:{os.environ.get('PATH', '')}")
+    env.pop("PETSC_OPTIONS", None)
+    try:
+        r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True,
+                           timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"error": f"time limit {timeout} s"}
+    for line in r.stdout.splitlines():
+        if line.startswith("{"):
+            return json.loads(line)
+    last = (r.stderr.strip().splitlines() or ["no output"])[-1]
+    return {"error": f"exit {r.returncode}: {last[:80]}"}
+
+
+def noisy_args(dim, n, steps):
+    noise = NOISY[dim]
+    model = "options/n8.opts" if dim == 1 else "options/n0_2d.opts"
+    args = ["-options_file", model, "-da_grid_x", n, "-blister_realizations", 1,
+            "-blister_N", noise["N"], "-blister_dt", noise["dt"],
+            "-blister_t_end", (steps + 1) * noise["dt"], "-blister_save", "linear",
+            "-blister_nsave", 1, "-blister_snapshot_every", 0]
+    if dim == 2:
+        args += ["-da_grid_y", n, "-ts_type", "theta", "-ts_theta_theta", 0.5,
+                 "-ts_adapt_type", "none"]
+    return args
+
+
+def fmt_case(name, res):
+    if "error" in res:
+        return f"| {name} | {res['error']} | | | | |"
+    return (f"| {name} | {res['ms_per_step']:.3g} | {res['newton_per_step']:.1f} | "
+            f"{res['krylov_per_step']:.1f} | {res['failed_solves']} | {res['peak_mb']:.0f} |")
+
+
+def section_steps(grids, steps, timeout):
+    lines = []
+    for dim in (1, 2):
+        noise = NOISY[dim]
+        lines += [f"### {dim}D noisy step (N = {noise['N']}, dt = {noise['dt']:g}, 1 rank)", "",
+                  "| grid, stack | ms per step | Newton per step | Krylov per step | "
+                  "failed solves | peak MB |", "|---|---|---|---|---|---|"]
+        failed = {}  # a stack that failed on a grid is not tried on the finer ones
+        for n in grids[dim]:
+            label = f"{n}" if dim == 1 else f"{n}^2"
+            for name, stack in STACKS.items():
+                if name in failed:
+                    res = {"error": f"not run: failed on {failed[name]}"}
+                else:
+                    res = run_case(noisy_args(dim, n, steps[n]) + stack, timeout=timeout)
+                    if "error" in res and "Ratio between levels" not in res["error"]:
+                        failed[name] = label
+                lines.append(fmt_case(f"{label}, {name}", res))
+                print(lines[-1], flush=True)
+        lines.append("")
+    return lines
+
+
+def deterministic_run(args, timeout=1800):
+    """A whole deterministic run through bench/case.py: (t, H, solve seconds, process seconds)."""
+    start = time.perf_counter()
+    res = run_case(args, warm=0, timeout=timeout)
+    if "error" in res:
+        raise RuntimeError(f"{args}: {res['error']}")
+    return (np.array(res["t_saved"]), np.array(res["H_saved"]), res["solve_s"],
+            time.perf_counter() - start)
+
+
+def section_scipy(quick):
+    cases = [("1D 201, to t = 1", ["-options_file", "options/n0.opts", "-blister_t_end", 1.0],
+              (201,)),
+             ("2D 81^2, to t = 1e-2", ["-options_file", "options/n0_2d.opts"], (81, 81))]
+    if quick:
+        cases = [("1D 101, to t = 1e-3", ["-options_file", "options/n0.opts", "-da_grid_x", 101,
+                                          "-blister_t_end", 1e-3], (101,))]
+    lines = ["### Deterministic runs against SciPy (same grid, initial condition, rtol 1e-4, "
+             "atol 1e-6; tsblister: adaptive BDF2, SciPy: its variable-order BDF; time of the "
+             "solve, and of the whole process with Python and PETSc start-up)", "",
+             "| case, solver | tsblister solve s (whole process) | SciPy s | SciPy / tsblister "
+             "| max rel. diff. of H(t) |", "|---|---|---|---|---|"]
+    for name, args, shape in cases:
+        stacks = {"LU": ["-options_file", "options/stack_lu.opts"]}
+        if len(shape) == 2:
+            stacks["lagged LU + GMRES"] = ["-options_file", "options/stack_lagged_lu.opts"]
+            stacks["MG (Galerkin)"] = ["-options_file", "options/stack_mg.opts"]
+        Hs = None
+        for stack, extra in stacks.items():
+            t, H, wall, process = deterministic_run(args + extra)
+            if Hs is None:  # the save times are the same for every stack
+                Hs, scipy_wall, _, _ = scipy_reference.solve(shape, t[-1], t)
+            diff = float(np.max(np.abs(H / Hs - 1)))
+            lines.append(f"| {name}, {stack} | {wall:.3g} ({process:.3g}) | {scipy_wall:.3g} | "
+                         f"{scipy_wall / wall:.2f} | {diff:.1e} |")
+            print(lines[-1], flush=True)
+    lines.append("")
+    return lines
+
+
+def section_ranks(quick, timeout):
+    n, steps = (41, 3) if quick else (161, 5)
+    lines = [f"### 2D {n}^2 noisy step (N = 1, dt = 1e-9): 1 rank against 2 ranks", "",
+             "| stack | 1 rank ms/step | 2 ranks ms/step | speed-up |", "|---|---|---|---|"]
+    stacks = {"LU (2 ranks: PCREDUNDANT)": ["-ksp_type", "preonly", "-pc_type", "redundant",
+                                             "-redundant_pc_type", "lu"],
+              "ASM + LU blocks": ["-options_file", "options/stack_asm.opts"],
+              "MG (Galerkin)": ["-options_file", "options/stack_mg.opts"]}
+    for name, extra in stacks.items():
+        one = run_case(noisy_args(2, n, steps) + extra, timeout=timeout)
+        two = run_case(noisy_args(2, n, steps) + extra, ranks=2, timeout=timeout)
+        if "error" in one or "error" in two:
+            lines.append(f"| {name} | {one.get('error', '')} | {two.get('error', '')} | |")
+        else:
+            lines.append(f"| {name} | {one['ms_per_step']:.4g} | {two['ms_per_step']:.4g} | "
+                         f"{one['ms_per_step'] / two['ms_per_step']:.2f} |")
+        print(lines[-1], flush=True)
+    lines.append("")
+    return lines
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small grids, few steps")
+    parser.add_argument("--out", default=str(ROOT / "docs/performance.md"),
+                        help="markdown file for the tables ('-': stdout only)")
+    parser.add_argument("--timeout", type=float, default=150, help="seconds per case")
+    a = parser.parse_args(argv)
+    grids = QUICK["grids"] if a.quick else GRIDS
+    steps = QUICK["steps"] if a.quick else STEPS
+    started = time.perf_counter()
+    command = "python bench/bench.py" + (" --quick" if a.quick else "")
+    head = [f"Command: `{command}`; {datetime.date.today().isoformat()}, {os.cpu_count()} cores "
+            f"({platform.processor() or platform.machine()}), Python {platform.python_version()}.",
+            ""]
+    print("\n".join(head), flush=True)
+    body = (section_steps(grids, steps, a.timeout) + section_scipy(a.quick)
+            + section_ranks(a.quick, a.timeout))
+    total = f"Benchmark wall time: {time.perf_counter() - started:.0f} s."
+    print(total)
+    if a.out != "-":
+        Path(a.out).write_text("\n".join(["# Performance", "", *head, *body, total, ""]))
+
+
+if __name__ == "__main__":
+    main()

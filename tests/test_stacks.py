@@ -1,0 +1,51 @@
+"""The solver stacks of options/stack_*.opts: each runs from -options_file with a model file
+and gives the solution of the direct LU default (deterministic runs: a noisy run's retries
+depend on the solver, and with them the trajectory). pyamg is tried in 1D only here: in 2D
+it is slow beyond small systems (docs/performance.md), so it runs on a small noisy case."""
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import run_cli
+
+MODEL_1D = ["-options_file", "options/n0.opts", "-blister_t_end", 1e-5]
+MODEL_2D = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
+            "-blister_t_end", 1e-6]
+
+
+def final_heights(tmp_path, name, args, ranks=1):
+    out = tmp_path / f"{name}.h5"
+    r = run_cli(*args, "-blister_quiet", "-blister_save", "linear", "-blister_nsave", 1,
+                "-blister_output", out, ranks=ranks, timeout=300)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        return f["snapshots/h"][-1]
+
+
+@pytest.mark.parametrize("model, stack, ranks", [
+    (model, stack, ranks) for model in ("1D", "2D")
+    for stack, ranks in (("lagged_lu", 1), ("mg", 1), ("asm", 2), ("mg", 2))])
+def test_stack_gives_the_lu_solution(tmp_path, model, stack, ranks):
+    args = MODEL_1D if model == "1D" else MODEL_2D
+    reference = final_heights(tmp_path, "lu", args + ["-options_file", "options/stack_lu.opts"])
+    h = final_heights(tmp_path, stack, args + ["-options_file", f"options/stack_{stack}.opts"],
+                      ranks=ranks)
+    assert np.abs(h - reference).max() < 1e-6 * np.abs(reference).max()
+
+
+def test_pyamg_stack_runs_a_noisy_step_sequence(tmp_path):
+    args = ["-options_file", "options/n8.opts", "-da_grid_x", 41, "-blister_realizations", 1,
+            "-blister_t_end", 5e-6, "-options_file", "options/stack_pyamg.opts"]
+    h = final_heights(tmp_path, "pyamg", args)
+    assert np.all(h > 0) and abs(h.sum() / final_heights(tmp_path, "lu", args[:-2]).sum() - 1) < 1e-12
+
+
+@pytest.mark.parametrize("ranks, expected", [(1, "type: lu"), (2, "type: asm")])
+def test_default_2d_stack_follows_the_benchmark_unless_a_solver_is_given(ranks, expected):
+    common = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
+              "-blister_t_end", 1e-8, "-blister_quiet", "-ksp_view"]
+    view = run_cli(*common, ranks=ranks).stdout
+    assert "type: gmres" in view and expected in view
+    given = run_cli(*common, "-pc_type", "lu", "-ksp_type", "preonly").stdout
+    assert "type: gmres" not in given and "type: lu" in given

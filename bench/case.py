@@ -14,6 +14,8 @@ import time
 
 import petsc4py
 
+import tsblister  # noqa: F401  (before PETSc loads BLAS: one BLAS thread per rank)
+
 
 def main(argv):
     warm = int(argv[1])

@@ -86,9 +86,10 @@ def make_ts(problem, params):
 # The stacks docs/performance.md found fastest (used unless -ksp_type or -pc_type is given):
 # 1D: LU at every Newton iteration (PCREDUNDANT on several ranks: PETSc's LU is serial);
 # 2D on 1 rank: LU lagged over Newton iterations and steps under GMRES
-# (options/stack_lagged_lu.opts; 1.8 to 2.9 times faster than LU from 41^2 to 161^2);
+# (options/stack_lagged_lu.opts; 1.9 to 2.1 times faster than LU from 41^2 to 161^2);
 # 2D on several ranks: GMRES with additive Schwarz and LU blocks (options/stack_asm.opts;
-# 1.95 times faster on 2 ranks than on 1 at 161^2).
+# 2.9 times faster on 2 ranks than on 1 at 161^2, and it needs no coarsenable grid;
+# options/stack_mg.opts was faster still there when the grid halves 3 times).
 LAGGED_LU = {"ksp_type": "gmres", "ksp_rtol": "1e-8", "ksp_max_it": "100", "pc_type": "lu",
              "snes_lag_preconditioner": "20", "snes_lag_preconditioner_persists": "1"}
 ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-8", "ksp_max_it": "200", "pc_type": "asm",

@@ -131,15 +131,13 @@ def section_scipy(quick):
              "| case, solver | tsblister solve s (whole process) | SciPy s | SciPy / tsblister "
              "| max rel. diff. of H(t) |", "|---|---|---|---|---|"]
     for name, args, shape in cases:
-        stacks = {"LU": ["-options_file", "options/stack_lu.opts"]}
-        if len(shape) == 2:
-            stacks["lagged LU + GMRES"] = ["-options_file", "options/stack_lagged_lu.opts"]
-            stacks["MG (Galerkin)"] = ["-options_file", "options/stack_mg.opts"]
+        names = ["LU"] + (["lagged LU + GMRES", "MG (Galerkin)"] if len(shape) == 2 else [])
+        stacks = {name: STACKS[name] for name in names}
         Hs = None
         for stack, extra in stacks.items():
             t, H, wall, process = deterministic_run(args + extra)
             if Hs is None:  # the save times are the same for every stack
-                Hs, scipy_wall, _, _ = scipy_reference.solve(shape, t[-1], t)
+                Hs, scipy_wall = scipy_reference.solve(shape, t[-1], t)
             diff = float(np.max(np.abs(H / Hs - 1)))
             lines.append(f"| {name}, {stack} | {wall:.3g} ({process:.3g}) | {scipy_wall:.3g} | "
                          f"{scipy_wall / wall:.2f} | {diff:.1e} |")
@@ -155,7 +153,7 @@ def section_ranks(quick, timeout):
     stacks = {"LU (2 ranks: PCREDUNDANT)": ["-ksp_type", "preonly", "-pc_type", "redundant",
                                              "-redundant_pc_type", "lu"],
               "ASM + LU blocks": ["-options_file", "options/stack_asm.opts"],
-              "MG (Galerkin)": ["-options_file", "options/stack_mg.opts"]}
+              "MG (Galerkin)": STACKS["MG (Galerkin)"]}
     for name, extra in stacks.items():
         one = run_case(noisy_args(2, n, steps) + extra, timeout=timeout)
         two = run_case(noisy_args(2, n, steps) + extra, ranks=2, timeout=timeout)

@@ -4,7 +4,7 @@ Runs one realization of the tsblister run the options describe and prints one JS
 wall time per step after the first WARM steps (so the set-up of the coloring or of the
 preconditioner is not counted), Newton and Krylov iterations per step, failed Newton solves,
 peak resident memory (largest rank), the wall time of the whole solve (without the start-up
-of Python and PETSc), and H at the save times.
+of Python and PETSc), and the saved times with H there.
 """
 
 import json
@@ -23,15 +23,10 @@ def main(argv):
     from mpi4py import MPI
     from petsc4py import PETSc
 
-    from tsblister.options import read_options
+    from tsblister.options import read_petsc_options
     from tsblister.simulation import Simulation
 
-    database = PETSc.Options()
-    params = read_options(database.getAll())
-    for key in database.getAll():
-        if key.startswith("blister_"):
-            database.getString(key)  # read here, in Python: not "unused"
-    sim = Simulation(PETSc.COMM_WORLD, params)
+    sim = Simulation(PETSc.COMM_WORLD, read_petsc_options(PETSc.Options()))
     ts = sim.ts
     mark = {}
 
@@ -47,7 +42,6 @@ def main(argv):
     steps = ts.getStepNumber() - warm
     comm = MPI.COMM_WORLD
     rss = comm.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, op=MPI.MAX)
-    height = sim.diagnostics(ts.getSolution())["H"]  # collective
     if comm.rank == 0:
         print(json.dumps({
             "steps": steps,
@@ -57,7 +51,6 @@ def main(argv):
             "failed_solves": ts.getSNESFailures() - mark["fail"],
             "peak_mb": rss / 1024.0,
             "solve_s": end - start,
-            "H": height,
             "t_saved": [float(v) for v in tracker.rows["t"]],
             "H_saved": [float(v) for v in tracker.rows["H"]],
         }), flush=True)

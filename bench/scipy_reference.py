@@ -76,7 +76,7 @@ def initial_height(shape, L=1.0, eps=0.01):
 
 
 def solve(shape, t_end, t_eval, rtol=1e-4, atol=1e-6, L=1.0, eps=0.01):
-    """(H at t_eval, wall seconds, number of steps) of SciPy's BDF on this grid."""
+    """(H at t_eval, wall seconds) of SciPy's BDF on this grid."""
     dx = 2.0 * L / (shape[0] - 1)
     h0 = initial_height(shape, L, eps).ravel()
     start = time.perf_counter()
@@ -85,4 +85,4 @@ def solve(shape, t_end, t_eval, rtol=1e-4, atol=1e-6, L=1.0, eps=0.01):
     wall = time.perf_counter() - start
     if not sol.success:
         raise RuntimeError(sol.message)
-    return sol.y.max(axis=0), wall, sol.t.size, int(sol.nfev)
+    return sol.y.max(axis=0), wall

@@ -22,7 +22,7 @@ def _options_text(PETSc):
 
 
 def main(argv):
-    from .options import InputError, check_output_path, options_files, read_options
+    from .options import InputError, check_output_path, options_files, read_petsc_options
 
     try:
         options_files(argv[1:])
@@ -38,10 +38,7 @@ def main(argv):
     rank = PETSc.COMM_WORLD.getRank()
     database = PETSc.Options()
     try:
-        params = read_options(database.getAll())
-        for key in database.getAll():
-            if key.startswith("blister_"):
-                database.getString(key)  # mark as used for -options_left
+        params = read_petsc_options(database)
         check_output_path(params["output"])
         return _run(PETSc, params, rank)
     except InputError as err:

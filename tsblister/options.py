@@ -158,6 +158,16 @@ def read_options(database):
     return values
 
 
+def read_petsc_options(database):
+    """`read_options` of a PETSc options database, marking every -blister_ option as used
+    (they are read here, in Python, so that -options_left does not report them)."""
+    params = read_options(database.getAll())
+    for key in database.getAll():
+        if key.startswith(PREFIX):
+            database.getString(key)
+    return params
+
+
 def check_output_path(path):
     """Refuse an output path that cannot be written, before anything is created."""
     if not path:

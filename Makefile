@@ -32,7 +32,7 @@ test: $(STAMP)
 run: $(STAMP)
 	mkdir -p out
 	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/mpiexec -n 2 $(BIN)/python -m tsblister -options_file $(RUN_OPTS) \
-	  -blister_ensemble_groups 2 -blister_output out/n8.h5
+	  -blister_output out/n8.h5
 
 clean:
 	rm -rf $(VENV)

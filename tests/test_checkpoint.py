@@ -12,7 +12,8 @@ import pytest
 
 from conftest import BIN, ROOT, run_cli
 
-NOISY = ["-options_file", ROOT / "options/n8.opts", "-da_grid_x", 41, "-blister_realizations", 1,
+NOISY = ["-options_file", ROOT / "options/n8.opts", "-blister_noise_scheme", "implicit", "-blister_dt", 1e-6,
+         "-da_grid_x", 41, "-blister_realizations", 1,
          "-blister_t_end", 4e-4, "-blister_nsave", 8, "-blister_save", "linear", "-blister_quiet",
          "-blister_checkpoint_steps", 25]
 

@@ -7,7 +7,7 @@ import pytest
 from conftest import ROOT, run_cli
 
 N8 = ROOT / "options/n8.opts"
-SMALL = ["-da_grid_x", 41, "-blister_t_end", 2e-5, "-blister_nsave", 4, "-blister_quiet"]
+SMALL = ["-blister_noise_scheme", "implicit", "-blister_dt", 1e-6, "-da_grid_x", 41, "-blister_t_end", 2e-5, "-blister_nsave", 4, "-blister_quiet"]
 
 
 def run(tmp_path, name, *args, ranks=1):
@@ -76,7 +76,8 @@ def test_ensemble_groups_equal_the_serial_ensemble(tmp_path):
 
 
 def test_ensemble_groups_must_divide_the_ranks(tmp_path):
-    r = run_cli("-options_file", N8, "-blister_ensemble_groups", 3, "-blister_output",
+    r = run_cli("-options_file", N8, "-blister_noise_scheme", "implicit", "-blister_dt", 1e-6,
+                "-blister_ensemble_groups", 3, "-blister_output",
                 tmp_path / "x.h5", ranks=2)
     assert r.returncode == 2 and "-blister_ensemble_groups: 3 does not divide the 2 ranks" in r.stderr
     assert not (tmp_path / "x.h5").exists()
@@ -85,7 +86,8 @@ def test_ensemble_groups_must_divide_the_ranks(tmp_path):
 @pytest.mark.mpi
 def test_two_ranks_same_noise_2d(tmp_path):
     args = ("-blister_dim", 2, "-da_grid_x", 21, "-da_grid_y", 21, "-blister_N", 1,
-            "-blister_realizations", 1, "-blister_dt", 1e-7, "-blister_t_end", 1e-5)
+            "-blister_realizations", 1, "-blister_dt", 1e-7, "-blister_noise_dt", 1e-7,
+            "-blister_t_end", 1e-5)
     one = run(tmp_path, "one", *args)
     two = run(tmp_path, "two", *args, ranks=2)
     assert two["snapshots/h"].shape[1:] == (21, 21)

@@ -187,9 +187,10 @@ TEST = ["-blister_jacobian", "analytic", "-blister_quiet", "-snes_test_jacobian"
 
 
 @pytest.mark.parametrize("ranks, args", [
-    (1, ["-options_file", "options/n8.opts", "-da_grid_x", 21, "-blister_realizations", 1,
-         "-blister_t_end", 3e-6]),
-    (2, ["-options_file", "options/n8.opts", "-da_grid_x", 21, "-blister_realizations", 1,
+    (1, ["-options_file", "options/n8.opts", "-blister_noise_scheme", "implicit", "-blister_dt", 1e-6,
+         "-da_grid_x", 21, "-blister_realizations", 1, "-blister_t_end", 3e-6]),
+    (2, ["-options_file", "options/n8.opts", "-blister_noise_scheme", "implicit", "-blister_dt", 1e-6,
+         "-da_grid_x", 21, "-blister_realizations", 1,
          "-blister_t_end", 2e-6, "-blister_bc", "periodic", "-blister_mobility", "arithmetic"]),
     (2, ["-options_file", "options/n0_2d.opts", "-da_grid_x", 9, "-da_grid_y", 7,
          "-blister_t_end", 3e-9, "-blister_spring", 50]),
@@ -210,7 +211,8 @@ def test_petsc_jacobian_check(ranks, args):
 
 def _run(tmp_path, name, jac, ranks=1):
     out = tmp_path / f"{name}.h5"
-    r = run_cli("-options_file", ROOT / "options/n8.opts", "-da_grid_x", 41,
+    r = run_cli("-options_file", ROOT / "options/n8.opts", "-blister_noise_scheme", "implicit", "-blister_dt", 1e-6,
+                "-da_grid_x", 41,
                 "-blister_realizations", 1, "-blister_t_end", 5e-6, "-blister_save", "linear",
                 "-blister_nsave", 5, "-blister_quiet", "-blister_jacobian", jac,
                 "-blister_output", out, ranks=ranks, timeout=120)

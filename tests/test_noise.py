@@ -169,9 +169,10 @@ def test_noise_refuses_bdf_and_adaptive_steps(tmp_path):
     out = tmp_path / "x.h5"
     for extra, needle in ((["-ts_type", "bdf"], "-ts_type bdf: noise"),
                           (["-ts_adapt_type", "basic"], "-ts_adapt_type basic: noise")):
-        args = [a for a in ["-options_file", ROOT / "options/n8.opts"]] + extra
+        args = ["-options_file", ROOT / "options/n8.opts", "-blister_noise_scheme",
+                "implicit", "-blister_dt", 1e-6] + extra
         if extra[0] == "-ts_adapt_type":
-            args = ["-blister_N", 8] + extra
+            args = ["-blister_N", 8, "-blister_noise_scheme", "implicit", "-blister_dt", 1e-6] + extra
         r = run_cli(*args, "-blister_output", out)
         assert r.returncode == 2 and needle in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1

@@ -35,7 +35,8 @@ def test_stack_gives_the_lu_solution(tmp_path, model, stack, ranks):
 
 
 def test_pyamg_stack_runs_a_noisy_step_sequence(tmp_path):
-    args = ["-options_file", "options/n8.opts", "-da_grid_x", 41, "-blister_realizations", 1,
+    args = ["-options_file", "options/n8.opts", "-blister_noise_scheme", "implicit", "-blister_dt", 1e-6,
+            "-da_grid_x", 41, "-blister_realizations", 1,
             "-blister_t_end", 5e-6, "-options_file", "options/stack_pyamg.opts"]
     h = final_heights(tmp_path, "pyamg", args)
     assert np.all(h > 0) and abs(h.sum() / final_heights(tmp_path, "lu", args[:-2]).sum() - 1) < 1e-12

@@ -44,22 +44,28 @@ def main(argv):
     except InputError as err:
         _say(rank, f"tsblister: error: {err}")
         return 2
+    except Exception as err:  # a failure on one rank must not leave the others waiting
+        print(f"tsblister: the run could not go on (rank {rank}): {type(err).__name__}: "
+              f"{str(err).splitlines()[0] if str(err) else ''}", file=sys.stderr, flush=True)
+        if PETSc.COMM_WORLD.getSize() > 1:
+            PETSc.COMM_WORLD.tompi4py().Abort(3)
+        return 3
 
 
 def _run(PETSc, params, rank):
-    import petsc4py
-
     from . import __version__
     from . import checkpoint
     from .ensemble import run_ensemble
     from .options import InputError, help_text
     from .output import Output
-    from .simulation import Interrupted, RunStopped, Simulation, catch_signals
+    from .simulation import Simulation, catch_signals
 
     comm = PETSc.COMM_WORLD
     wants_help = PETSc.Options().hasName("help")
     if wants_help:
         _say(rank, help_text(), sys.stdout)
+    if params["N"] > 0 and params["noise_scheme"] == "metropolis" and not wants_help:
+        return _run_batched(PETSc, params, rank)
     world, sim_comm = None, comm
     groups = params["ensemble_groups"]
     if groups > 1:
@@ -82,14 +88,7 @@ def _run(PETSc, params, rank):
                              "continues the output of the checkpointed run")
 
     options_text = _options_text(PETSc)
-    metadata = {
-        "tsblister_version": __version__,
-        "petsc_version": "%d.%d.%d" % PETSc.Sys.getVersion(),
-        "petsc4py_version": petsc4py.__version__,
-        "mpi_ranks": comm.getSize(),
-        "ensemble_groups": groups,
-        "options": options_text,
-    }
+    metadata = _metadata(PETSc, params, options_text)
     output = Output(params["output"], sim.grid, params, metadata, writer=rank == 0,
                     resume_rows=None if resume is None else resume["output_rows"])
     if not params["quiet"]:
@@ -101,8 +100,66 @@ def _run(PETSc, params, rank):
                    f"ts={sim.ts.getType()} realizations={params['realizations']} "
                    f"ranks={comm.getSize()} output={params['output'] or '-'}{start}", sys.stdout)
     catch_signals()
+    return _finish(rank, params, output,
+                   lambda: run_ensemble(sim, output, params, options_text, resume, world))
+
+
+def _metadata(PETSc, params, options_text):
+    import petsc4py
+
+    from . import __version__
+
+    return {
+        "tsblister_version": __version__,
+        "petsc_version": "%d.%d.%d" % PETSc.Sys.getVersion(),
+        "petsc4py_version": petsc4py.__version__,
+        "mpi_ranks": PETSc.COMM_WORLD.getSize(),
+        "ensemble_groups": params["ensemble_groups"],
+        "options": options_text,
+    }
+
+
+def _run_batched(PETSc, params, rank):
+    """Noisy runs of the Metropolis scheme: batched members (batch.py), no TS."""
+    from . import __version__
+    from .batch import BatchEnsemble
+    from .options import InputError
+    from .output import Output
+    from .simulation import catch_signals
+
+    if params["ensemble_groups"] > 1:
+        raise InputError("-blister_ensemble_groups: the metropolis scheme shares the members "
+                         "out over the ranks itself; use -blister_ensemble_groups 1")
+    ens = BatchEnsemble(PETSc.COMM_WORLD, params)
+    resume = None
+    if params["restart"]:
+        resume = ens.read(params["restart"])
+        if params["output"] and not os.path.isfile(params["output"]):
+            raise InputError(f"-blister_output: '{params['output']}' is missing; a restart "
+                             "continues the output of the checkpointed run")
+    options_text = _options_text(PETSc)
+    output = Output(params["output"], ens.grid, params, _metadata(PETSc, params, options_text),
+                    writer=rank == 0,
+                    resume_rows=None if resume is None else resume["output_rows"])
+    if not params["quiet"]:
+        g = ens.grid
+        _say(rank, f"tsblister {__version__}: {g.dim}D {'x'.join(map(str, g.sizes))} nodes "
+                   f"dx={g.spacing[0]:.4g} bc={params['bc']} N={params['N']:g} "
+                   f"scheme=metropolis dt={params['dt']:g} (level {ens.level}) "
+                   f"realizations={params['realizations']} batch={params['batch']} "
+                   f"ranks={PETSc.COMM_WORLD.getSize()} output={params['output'] or '-'}",
+             sys.stdout)
+    catch_signals()
+    return _finish(rank, params, output,
+                   lambda: ens.run(output, options_text, resume, progress=not params["quiet"]))
+
+
+def _finish(rank, params, output, work):
+    """Run `work`; close the output with its status; the exit status."""
+    from .simulation import Interrupted, RunStopped
+
     try:
-        run_ensemble(sim, output, params, options_text, resume, world)
+        work()
     except Interrupted as err:
         saved = f"; checkpoint {params['checkpoint']}" if params["checkpoint"] else ""
         output.close(f"interrupted: {err}{saved}")

@@ -33,15 +33,71 @@ from .options import InputError
 FORMAT = "tsblister-checkpoint-1"
 IDENTITY = ("dim", "L", "eps", "ic", "h0", "bc", "mobility", "N", "noise_scheme", "seed",
             "noise_floor", "realizations", "realization_first", "t_end", "save", "nsave",
-            "t_save_first", "snapshot_every")
+            "t_save_first", "snapshot_every", "vdw", "spring", "spring_length",
+            "ito_correction", "noise_dt", "batch")
 
 
-def _identity(params, grid):
+def identity(params, grid):
+    """The parameters a restart must not change, with the grid's node counts."""
     ident = {k: params[k] for k in IDENTITY}
     ident["nodes"] = np.array(grid.sizes)
     if params["N"] > 0:
         ident["dt"] = params["dt"]
     return ident
+
+
+def write_runs(group, runs):
+    """The finished realizations (rows and snapshots) into an HDF5 group."""
+    for i, run in enumerate(runs):
+        g = group.create_group(f"{i:06d}")
+        g.attrs["realization"] = run["realization"]
+        _write_dict(g.create_group("rows"), run["rows"])
+        g["snapshot_t"] = np.asarray(run["snapshots"]["t"], dtype=float)
+        g["snapshot_h"] = np.asarray(run["snapshots"]["h"], dtype=float)
+
+
+def read_runs(group):
+    return [{"realization": int(group[name].attrs["realization"]),
+             "rows": _read_dict(group[name]["rows"]),
+             "snapshots": {"t": list(group[name]["snapshot_t"][()]),
+                           "h": list(group[name]["snapshot_h"][()])}}
+            for name in sorted(group)]
+
+
+def replace(tmp, path):
+    """Rename the fsynced `tmp` over `path` and fsync the folder: atomic on POSIX."""
+    os.replace(tmp, path)
+    folder = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
+    try:
+        os.fsync(folder)
+    finally:
+        os.close(folder)
+
+
+def open_checkpoint(path, fmt):
+    """Open a checkpoint of format `fmt` for reading; InputError names what is wrong."""
+    where = f"-blister_restart: '{path}'"
+    if not os.path.isfile(path):
+        raise InputError(f"{where}: no such file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise InputError(f"{where}: not a readable HDF5 checkpoint ({err.__class__.__name__})") \
+            from None
+    if f.attrs.get("format") != fmt or f.attrs.get("tsblister_version") != __version__:
+        f.close()
+        raise InputError(f"{where}: not a tsblister {__version__} checkpoint of format {fmt}")
+    return f
+
+
+def check_identity(f, mine, where):
+    """Refuse a checkpoint whose identity differs from this run's, naming the first key."""
+    stored = f["identity"].attrs
+    for key, value in mine.items():
+        theirs = stored.get(key)
+        if theirs is None or not np.array_equal(np.asarray(theirs), np.asarray(value)):
+            label = "-da_grid_x/-da_grid_y" if key == "nodes" else f"-blister_{key}"
+            raise InputError(f"{where}: {label} is {value} here but {theirs} in the checkpoint")
 
 
 def _petsc_version():
@@ -73,7 +129,7 @@ def write(path, sim, ts, tracker, runs, output_rows, options_text):
         for key, value in counters.items():
             f.attrs[f"count_{key}"] = value
         ident = f.create_group("identity")
-        for key, value in _identity(sim.params, sim.grid).items():
+        for key, value in identity(sim.params, sim.grid).items():
             ident.attrs[key] = value
         f["state/U"] = U
         tr = f.create_group("tracker")
@@ -82,21 +138,10 @@ def write(path, sim, ts, tracker, runs, output_rows, options_text):
         tr["snapshot_t"] = np.asarray(tracker.snapshots["t"], dtype=float)
         tr["snapshot_h"] = np.asarray(tracker.snapshots["h"], dtype=float).reshape(
             (-1,) + U.shape[:-1])
-        ens = f.create_group("ensemble_state")
-        for i, run in enumerate(runs):
-            g = ens.create_group(f"{i:06d}")
-            g.attrs["realization"] = run["realization"]
-            _write_dict(g.create_group("rows"), run["rows"])
-            g["snapshot_t"] = np.asarray(run["snapshots"]["t"], dtype=float)
-            g["snapshot_h"] = np.asarray(run["snapshots"]["h"], dtype=float)
+        write_runs(f.create_group("ensemble_state"), runs)
         f.flush()
         os.fsync(f.id.get_vfd_handle())
-    os.replace(tmp, path)
-    folder = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
-    try:
-        os.fsync(folder)
-    finally:
-        os.close(folder)
+    replace(tmp, path)
 
 
 def _read_dict(group):
@@ -136,25 +181,13 @@ def _read(path, sim):
                 if f.attrs[key] != mine:
                     raise InputError(f"{where}: written by {key.split('_')[0]} {f.attrs[key]}, "
                                      f"this is {mine}")
-            stored = f["identity"].attrs
-            for key, mine in _identity(sim.params, sim.grid).items():
-                theirs = stored.get(key)
-                if theirs is None or not np.array_equal(np.asarray(theirs), np.asarray(mine)):
-                    label = "-da_grid_x/-da_grid_y" if key == "nodes" else f"-blister_{key}"
-                    raise InputError(f"{where}: {label} is {mine} here but {theirs} in the "
-                                     "checkpoint")
+            check_identity(f, identity(sim.params, sim.grid), where)
             U = f["state/U"][()]
             tr = f["tracker"]
             tracker = {"next": int(tr.attrs["next"]), "rows": _read_dict(tr["rows"]),
                        "snapshots": {"t": list(tr["snapshot_t"][()]),
                                      "h": list(tr["snapshot_h"][()])}}
-            runs = []
-            for name in sorted(f["ensemble_state"]):
-                g = f["ensemble_state"][name]
-                runs.append({"realization": int(g.attrs["realization"]),
-                             "rows": _read_dict(g["rows"]),
-                             "snapshots": {"t": list(g["snapshot_t"][()]),
-                                           "h": list(g["snapshot_h"][()])}})
+            runs = read_runs(f["ensemble_state"])
             return {"t": float(f.attrs["t"]), "step": int(f.attrs["step"]),
                     "dt": float(f.attrs["dt"]), "realization": int(f.attrs["realization"]),
                     "output_rows": tuple(int(n) for n in f.attrs["output_rows"]),

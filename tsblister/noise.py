@@ -42,17 +42,69 @@ def philox4x32(counter, key, rounds=10):
     return tuple(c.astype(np.uint32) for c in (c0, c1, c2, c3))
 
 
+def _philox_words(seed, realization, step, index):
+    """The four Philox words of counter (index, step, realization), broadcast together."""
+    index = np.asarray(index, dtype=np.uint64)
+    realization = np.asarray(realization, dtype=np.uint64)
+    zeros = np.zeros(np.broadcast_shapes(index.shape, realization.shape), dtype=np.uint64)
+    counter = ((index & _MASK) + zeros, zeros + np.uint64(step & 0xFFFFFFFF),
+               zeros + np.uint64((step >> 32) & 0xFFFFFFFF), realization + zeros)
+    return philox4x32(counter, (seed & 0xFFFFFFFF, (seed >> 32) & 0xFFFFFFFF))
+
+
 def standard_normals(seed, realization, step, index):
     """Two independent N(0, 1) arrays for each node index (Box-Muller on Philox output)."""
-    index = np.asarray(index, dtype=np.uint64)
-    zeros = np.zeros_like(index)
-    counter = (index & _MASK, zeros + np.uint64(step & 0xFFFFFFFF),
-               zeros + np.uint64((step >> 32) & 0xFFFFFFFF), zeros + np.uint64(realization))
-    r = philox4x32(counter, (seed & 0xFFFFFFFF, (seed >> 32) & 0xFFFFFFFF))
+    r = _philox_words(seed, realization, step, index)
     u1 = (r[0].astype(np.float64) + 0.5) / 2.0 ** 32
     u2 = (r[1].astype(np.float64) + 0.5) / 2.0 ** 32
     radius = np.sqrt(-2.0 * np.log(u1))
     return radius * np.cos(2 * np.pi * u2), radius * np.sin(2 * np.pi * u2)
+
+
+def stream_key(interval, level=0, position=0):
+    """The counter word of sub-interval `position` (of 2^level) of noise interval
+    `interval`: interval n draws stream n + 1; level 0 is the stream of FaceNoise."""
+    return (interval + 1) | (((level << 24) | position) << 32)
+
+
+def face_normals(seed, realizations, interval, level, position, lower, component):
+    """Standard normals of the Brownian path on each face for each member: the increment
+    over sub-interval `position` of level `level` of interval `interval`, over sqrt of its
+    length.
+
+    The increment of the whole interval is Z(interval, 0, 0); a sub-interval of length d
+    splits by the Brownian bridge into d/2 halves W/2 +- (sqrt(d)/2) z with z keyed by
+    (interval, level + 1, its position), so the path is one function of (seed,
+    realization, time) at any level, and a step of dt is the sum of its two dt/2 halves.
+    A face takes normal `component` (0: x, 1: y) of the counter of its lower node.
+    """
+    members = np.asarray(realizations)[:, None]
+
+    def draw(lev, pos):
+        z = standard_normals(seed, members, stream_key(interval, lev, pos), lower[None, :])
+        return np.where(component[None, :] == 0, z[0], z[1])
+
+    increment = draw(0, 0)
+    for lev in range(level):
+        parent = position >> (level - lev)
+        sign = 1.0 - 2.0 * ((position >> (level - lev - 1)) & 1)
+        increment = 0.5 * increment + sign * 0.5 * 2.0 ** (-lev / 2) * draw(lev + 1, parent)
+    return increment * 2.0 ** (level / 2)
+
+
+def auxiliary_normals(seed, realizations, interval, level, position, count):
+    """`count` standard normals per member for a sub-interval, from a stream apart from the
+    path's (bit 63 of the counter word set): the O(dt) part of the Metropolis proposal."""
+    key = stream_key(interval, level, position) | (1 << 63)
+    return standard_normals(seed, np.asarray(realizations)[:, None], key,
+                            np.arange(count)[None, :])[0]
+
+
+def uniforms(seed, realizations, interval, level=0, position=0):
+    """One uniform in (0, 1) per member for the sub-interval (the Metropolis test): word 2
+    of counter 0, which no normal uses."""
+    r = _philox_words(seed, np.asarray(realizations), stream_key(interval, level, position), 0)
+    return (r[2].astype(np.float64) + 0.5) / 2.0 ** 32
 
 
 class FaceNoise:

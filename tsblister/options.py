@@ -69,9 +69,17 @@ OPTIONS = (
     Option("ito_correction", "bool", True,
            "with noise, add the Ito drift (N^2/2) sum_j dA_ij/dh_j that keeps the Gibbs "
            "measure invariant (docs/noise.md)"),
-    Option("noise_scheme", "choice", "implicit",
-           "implicit: frozen increment as a source in the step; explicit: added after it",
-           choices=("implicit", "explicit")),
+    Option("noise_scheme", "choice", "metropolis",
+           "metropolis: Metropolis-adjusted linearly implicit step, exactly Gibbs-invariant, "
+           "batched (docs/noise.md); TS schemes: implicit (frozen increment as a source in "
+           "the step) or explicit (added after it)",
+           choices=("metropolis", "implicit", "explicit")),
+    Option("batch", "int", 40, "metropolis: members integrated together in one batch",
+           check=(lambda v: v >= 1, "must be >= 1")),
+    Option("noise_dt", "real", 0.0,
+           "interval of the Brownian path's coarsest level (0: -blister_dt); -blister_dt = "
+           "noise_dt/2^k runs the same path refined by Brownian bridges",
+           check=_nonnegative()),
     Option("seed", "int", 0, "key of the counter-based random stream",
            check=(lambda v: 0 <= v < 2**64, "must be in [0, 2^64)")),
     Option("realizations", "int", 1, "ensemble size M (realizations 0..M-1)",

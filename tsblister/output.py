@@ -34,6 +34,8 @@ DESCRIPTIONS = {
     "limited_faces": "noise face fluxes scaled by the positivity limiter (cumulative)",
     "snes_failures": "failed Newton solves, retried with a smaller step (cumulative)",
     "step_rejections": "rejected steps (cumulative)",
+    "rejections": "Metropolis steps rejected, the member staying put (cumulative)",
+    "nonpositive": "Metropolis proposals with a node h <= 0, rejected (cumulative)",
 }
 
 

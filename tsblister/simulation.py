@@ -60,7 +60,8 @@ class Simulation:
             limited = self._mpi.allreduce(self.noise.limited_faces, op=MPI.SUM)
         return {"limited_faces": limited,
                 "snes_failures": ts.getSNESFailures() - self._counts0[0],
-                "step_rejections": ts.getStepRejections() - self._counts0[1]}
+                "step_rejections": ts.getStepRejections() - self._counts0[1],
+                "rejections": 0, "nonpositive": 0}
 
     def run(self, realization=0, stream=None, progress=True, resume=None, checkpoint=None):
         """Integrate one realization to t_end; returns its tracker.

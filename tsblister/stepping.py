@@ -45,6 +45,10 @@ def make_ts(problem, params):
     if noisy:
         ts.setTheta(0.5)
         fixed_step_for_noise()
+        if params["noise_dt"] and abs(params["noise_dt"] - params["dt"]) > 1e-12 * params["dt"]:
+            raise InputError(f"-blister_noise_dt {params['noise_dt']:g}: the TS noise schemes "
+                             "draw one increment per -blister_dt; Brownian-bridge levels need "
+                             "-blister_noise_scheme metropolis")
     ts.setIFunction(problem.ifunction, da.createGlobalVec())
     ts.setTime(0.0)
     ts.setTimeStep(params["dt"])

@@ -99,3 +99,87 @@ def measured_structure_function(fields, spacing):
     dev = fields - fields.mean(axis=axes, keepdims=True)
     M = np.prod(fields.shape[1:])
     return float(np.prod(spacing)) / M * np.abs(np.fft.fftn(dev, axes=axes)) ** 2
+
+
+def mode_symbols(shape, spacing):
+    """lambda(k) of every DFT mode of a periodic grid of numpy shape ([ny,] nx)."""
+    ks = np.meshgrid(*[2 * np.pi * np.fft.fftfreq(n, d=dx)
+                       for n, dx in zip(shape, reversed(spacing))], indexing="ij")
+    return discrete_laplacian_symbol(list(reversed(ks)), spacing)
+
+
+def gibbs_structure_function(shape, spacing, N):
+    """The exact S(k) = N^2/(2 lambda^2) of the Gibbs measure of a periodic film (0 at k = 0)."""
+    lam = mode_symbols(shape, spacing)
+    return np.divide(N ** 2, 2 * lam ** 2, out=np.zeros_like(lam), where=lam > 0)
+
+
+def gibbs_samples(shape, spacing, N, h0, count, rng, positive=True):
+    """Independent films from the exact Gibbs measure exp(-E/kT) of a periodic grid, at mean
+    height h0: the Gaussian of S(k) (white noise filtered in Fourier space), conditioned on
+    min h > 0 by rejection when `positive`. Independent of any time integrator.
+    Returns (films [count, ny, nx], fraction of Gaussian draws kept)."""
+    amplitude = np.sqrt(gibbs_structure_function(shape, spacing, N) / np.prod(spacing))
+    axes = tuple(range(1, 1 + len(shape)))
+    kept, drawn = [], 0
+    while sum(len(k) for k in kept) < count:
+        batch = max(count, 64)
+        white = rng.standard_normal((batch,) + tuple(shape))
+        films = h0 + np.fft.ifftn(np.fft.fftn(white, axes=axes) * amplitude, axes=axes).real
+        drawn += batch
+        if positive:
+            films = films[np.all(films.reshape(batch, -1) > 0, axis=1)]
+        kept.append(films)
+    films = np.concatenate(kept)[:count]
+    return films, sum(len(k) for k in kept) / drawn
+
+
+QUANTILES = (0.01, 0.1, 0.5)
+
+
+def gibbs_comparison(films, reference, spacing, bins=6):
+    """Stationary statistics of simulated films against exact Gibbs samples.
+
+    films: [realizations, times, ny, nx] (or [R, T, nx]) after burn-in; reference:
+    [samples, ...] independent exact films (gibbs_samples). The errors of the simulation
+    come from its independent realizations (each realization's time average is one
+    sample), those of the reference from its independent samples. Returns, for the
+    structure function (mode by mode in 1D, in `bins` bins of lambda in 2D) and for the
+    QUANTILES of h (compared as the fraction of simulated h below each reference quantile):
+    the simulated and reference values and z = difference / combined standard error.
+    """
+    films, reference = np.asarray(films, float), np.asarray(reference, float)
+    shape = films.shape[2:]
+    lam = mode_symbols(shape, spacing)
+    keep = independent_modes(shape) & (lam > 0)
+    if len(shape) == 1:
+        groups = [np.flatnonzero(keep.ravel() & (lam.ravel() == v)) for v in np.unique(lam[keep])]
+    else:
+        edges = np.quantile(lam[keep], np.linspace(0, 1, bins + 1))
+        which = np.clip(np.searchsorted(edges, lam.ravel(), side="right") - 1, 0, bins - 1)
+        groups = [np.flatnonzero(keep.ravel() & (which == b)) for b in range(bins)]
+    R, T = films.shape[:2]
+    sim = measured_structure_function(films.reshape((R * T,) + shape), spacing)
+    sim = sim.reshape(R, T, -1).mean(axis=1)
+    ref = measured_structure_function(reference, spacing).reshape(len(reference), -1)
+    out = {"lambda": np.array([lam.ravel()[g].mean() for g in groups])}
+    s_sim = np.array([sim[:, g].mean(axis=1) for g in groups]).T  # [R, groups]
+    s_ref = np.array([ref[:, g].mean(axis=1) for g in groups]).T
+    out.update(_z(s_sim, s_ref, "S"))
+    # Quantiles through the distribution function at the reference's quantiles: a
+    # fraction below a fixed level is an unbiased mean, a sample quantile of correlated
+    # values is not.
+    pooled = reference.reshape(len(reference), -1)
+    levels = np.quantile(pooled, QUANTILES)
+    out["quantile"] = levels
+    below_sim = np.array([(films.reshape(R, -1) < q).mean(axis=1) for q in levels]).T
+    below_ref = np.array([(pooled < q).mean(axis=1) for q in levels]).T
+    out.update(_z(below_sim, below_ref, "fraction_below"))
+    return out
+
+
+def _z(sim, ref, name):
+    """Means, their ratio and the z-score of two sets of independent samples (rows)."""
+    a, b = sim.mean(axis=0), ref.mean(axis=0)
+    se = np.sqrt(sim.var(axis=0, ddof=1) / len(sim) + ref.var(axis=0, ddof=1) / len(ref))
+    return {name: a, f"{name}_reference": b, f"{name}_ratio": a / b, f"{name}_z": (a - b) / se}

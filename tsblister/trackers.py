@@ -16,7 +16,7 @@ import numpy as np
 from .grid import H
 
 DIAGNOSTICS = ("mass", "H", "R", "X")
-INTERVENTIONS = ("limited_faces", "snes_failures", "step_rejections")
+INTERVENTIONS = ("limited_faces", "snes_failures", "step_rejections", "rejections", "nonpositive")
 
 
 def save_times(params):

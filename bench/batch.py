@@ -1,0 +1,82 @@
+"""Cost of the batched Metropolis ensembles: microseconds per realization-step, whole run.
+
+For each case, batch size B and rank count, runs `python -m tsblister` with M members
+(-blister_batch B) for a fixed number of steps and prints the wall time of the whole
+process (start-up included) over (M x steps), and the acceptance. The TS scheme
+(-blister_noise_scheme implicit, one member after another) is measured alongside.
+
+    python bench/batch.py            # about 10 minutes here
+    python bench/batch.py --quick
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+CASES = {
+    "1D 41 nodes (options/n8.opts)": ["-options_file", "options/n8.opts", "-blister_dt", "3.125e-8"],
+    "1D 201 nodes": ["-options_file", "options/n8.opts", "-da_grid_x", "201",
+                     "-blister_dt", "3.125e-8"],
+    "2D 41^2, N = 1": ["-options_file", "options/n0_2d.opts", "-da_grid_x", "41",
+                       "-da_grid_y", "41", "-blister_N", "1", "-blister_dt", "1.6e-6",
+                       "-ts_type", "theta", "-ts_adapt_type", "none"],
+}
+
+
+def measure(args, members, steps, ranks, out):
+    dt = float(args[args.index("-blister_dt") + 1]) if "-blister_dt" in args else 1e-6
+    cmd = [sys.executable, "-m", "tsblister", *args, "-blister_realizations", str(members),
+           "-blister_t_end", repr(steps * dt), "-blister_nsave", "2", "-blister_quiet",
+           "-blister_output", str(out)]
+    if ranks > 1:
+        cmd = [str(BIN / "mpiexec"), "-n", str(ranks)] + cmd
+    env = dict(os.environ, PATH=f"{BIN}:{os.environ.get('PATH', '')}")
+    started = time.perf_counter()
+    subprocess.run(cmd, check=True, env=env, cwd=ROOT, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - started
+    with h5py.File(out, "r") as f:
+        group = f["ensemble"] if members > 1 else f["interventions"]
+        rejected = group["rejections"][()]
+        rejected = rejected[..., -1].sum() if rejected.ndim > 1 else rejected[-1]
+    return wall, 1e6 * wall / (members * steps), 1 - rejected / (members * steps)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer steps, one case")
+    args = ap.parse_args()
+    os.makedirs(ROOT / "out", exist_ok=True)
+    out = ROOT / "out" / "bench_batch.h5"
+    print("| case | scheme | M | B | ranks | steps | wall (s) | µs per realization-step | "
+          "accepted |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name, case in CASES.items():
+        two_d = name.startswith("2D")
+        if args.quick and name != "1D 41 nodes (options/n8.opts)":
+            continue
+        steps = 20 if args.quick else (2 if two_d else (50 if "201" in name else 500))
+        runs = [("metropolis", m, b, r) for b in (1, 8, 40) for r in (1, 2)
+                for m in [20 if two_d else 40]]
+        if two_d:  # dense matrices of 1681 nodes: one member is enough to show the cost
+            runs = [("metropolis", 1, 1, 1)]
+        runs.append(("implicit", 4, 1, 1))
+        for scheme, m, b, ranks in runs:
+            extra = case + ["-blister_noise_scheme", scheme, "-blister_batch", str(b)]
+            if scheme == "implicit" and "-blister_dt" in case:  # one increment per step
+                extra += ["-blister_noise_dt", case[case.index("-blister_dt") + 1]]
+            wall, per, acc = measure(extra, m, steps, ranks, out)
+            acc_text = f"{acc:.3f}" if scheme == "metropolis" else "(no test)"
+            print(f"| {name} | {scheme} | {m} | {b if scheme == 'metropolis' else 1} | "
+                  f"{ranks} | {steps} | {wall:.2f} | {per:.0f} | {acc_text} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,95 @@
+"""Convergence in dt on one Brownian path: options/n8.opts at dt, dt/2, dt/4, ... with
+-blister_noise_dt fixed, so every run sees the same path (noise.face_normals).
+
+Prints <R>(t) at the chosen times with its standard error over the realizations, the
+mean pathwise |R_dt - R_dt/2| (same realization, same path) with its standard error, the
+exponent of <R> over [1e-4, 1e-3] with a jackknife 95% interval over the realizations, the
+acceptance and the wall time of each run.
+
+    python bench/dt_study.py --dt 1e-6 --levels 4 --realizations 40 --t-end 1e-3
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from tsblister.theory import fit_power_law  # noqa: E402
+
+
+def run(dt, base, args, out):
+    bin_dir = Path(sys.executable).parent
+    cmd = [str(bin_dir / "mpiexec"), "-n", str(args.ranks), sys.executable, "-m", "tsblister",
+           "-options_file", str(ROOT / args.options), "-blister_dt", repr(dt),
+           "-blister_noise_dt", repr(base), "-blister_t_end", repr(args.t_end),
+           "-blister_realizations", str(args.realizations), "-blister_nsave", "21",
+           "-blister_t_save_first", "1e-5", "-blister_snapshot_every", "0", "-blister_quiet",
+           "-blister_output", str(out)] + args.extra
+    started = time.perf_counter()
+    env = dict(os.environ, PATH=f"{bin_dir}:{os.environ.get('PATH', '')}")
+    subprocess.run(cmd, check=True, env=env, cwd=ROOT)
+    wall = time.perf_counter() - started
+    with h5py.File(out, "r") as f:
+        e = f["ensemble"]
+        steps = round(args.t_end / dt)
+        rejected = e["rejections"][:, -1].sum() / (steps * args.realizations)
+        return f["diagnostics/t"][:], e["R"][:], 1 - rejected, wall
+
+
+def exponent(t, R, window=(1e-4, 1e-3)):
+    """Exponent of <R> over the window, with a jackknife 95% interval over realizations."""
+    b, _ = fit_power_law(t, R.mean(axis=0), *window)
+    m = len(R)
+    leave = np.array([fit_power_law(t, np.delete(R, i, axis=0).mean(axis=0), *window)[0]
+                      for i in range(m)])
+    se = np.sqrt((m - 1) / m * np.sum((leave - leave.mean()) ** 2))
+    return b, 1.96 * se
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--options", default="options/n8.opts")
+    ap.add_argument("--dt", type=float, default=1e-6, help="coarsest dt (the path's interval)")
+    ap.add_argument("--levels", type=int, default=4, help="dt, dt/2, ... dt/2^(levels-1)")
+    ap.add_argument("--realizations", type=int, default=40)
+    ap.add_argument("--t-end", type=float, default=1e-3)
+    ap.add_argument("--ranks", type=int, default=2)
+    ap.add_argument("--out", default="out/dt_study")
+    ap.add_argument("extra", nargs="*", help="more tsblister options (after --)")
+    args = ap.parse_args()
+    os.makedirs(ROOT / args.out, exist_ok=True)
+    results = []
+    for level in range(args.levels):
+        dt = args.dt / 2 ** level
+        results.append((dt,) + run(dt, args.dt, args, ROOT / args.out / f"dt{level}.h5"))
+    t = results[0][1]
+    marks = [i for i, ti in enumerate(t) if any(abs(np.log10(ti / m)) < 0.02
+                                                 for m in (1e-4, 3.16e-4, 1e-3))]
+    m = args.realizations
+    print(f"{args.options}, {m} realizations, one Brownian path per realization "
+          f"(noise_dt = {args.dt:g}); +- is one standard error over the realizations\n")
+    head = " | ".join(f"<R>({t[i]:.3g})" for i in marks)
+    print(f"| dt | {head} | mean |R_dt - R_2dt| at {t[marks[-1]]:.3g} | exponent [1e-4, 1e-3] "
+          f"(95%) | accepted | wall |")
+    print("|" + "---|" * (len(marks) + 5))
+    for k, (dt, _, R, acc, wall) in enumerate(results):
+        cells = " | ".join(f"{R[:, i].mean():.4f} ± {R[:, i].std(ddof=1) / np.sqrt(m):.4f}"
+                           for i in marks)
+        if k:
+            d = np.abs(R[:, marks[-1]] - results[k - 1][2][:, marks[-1]])
+            diff = f"{d.mean():.4f} ± {d.std(ddof=1) / np.sqrt(m):.4f}"
+        else:
+            diff = ""
+        b, ci = exponent(t, R)
+        print(f"| {dt:.4g} | {cells} | {diff} | {b:.3f} ± {ci:.3f} | {acc:.3f} | {wall:.0f} s |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,84 @@
+"""The Gibbs test: the noisy film samples the exact equilibrium of the discrete equations.
+
+A flat periodic film leaves exp(-E/kT) invariant (E = dV sum (lap h)^2/2, kT = N^2/2),
+restricted to h > 0. E is quadratic, so that measure is a Gaussian of S(k) = N^2/(2 lam^2),
+conditioned on min h > 0; theory.gibbs_samples draws it exactly, independently of any
+integrator. The Metropolis scheme is run at the production stiffness a dt >= 1e3
+(a = h0^3 lam_max^3) at three amplitudes: rms roughness about 10% of h0, about 30%, and one
+where positivity binds; its stationary S(k) (mode by mode in 1D, in lambda bins in 2D)
+and the 1%, 10% and 50% quantiles of h must agree with the exact ones within 3 standard
+errors (independent realizations for the simulation, independent samples for the
+reference).
+"""
+
+import numpy as np
+import pytest
+
+from tsblister.metropolis import Lattice, Metropolis
+from tsblister.theory import gibbs_comparison, gibbs_samples, gibbs_structure_function
+
+PARAMS = dict(ito_correction=True, mobility="entropy", vdw=0.0, spring=0.0,
+              spring_length=0.01, seed=2026)
+
+
+def gaussian_rms(shape, spacing, N):
+    """rms roughness of the unconstrained Gibbs Gaussian: sqrt(sum S(k) / |domain|)."""
+    S = gibbs_structure_function(shape, spacing, N)
+    return float(np.sqrt(S.sum() / (np.prod(spacing) * np.prod(shape))))
+
+
+def simulate(shape, spacing, N, dt, realizations, steps, burn, every):
+    """Films of `realizations` independent chains, each started from its own exact sample
+    (so no burn-in bias can hide or fake an error), every `every` steps after `burn`."""
+    lattice = Lattice(tuple(reversed(shape)), spacing, periodic=True)
+    scheme = Metropolis(lattice, dict(PARAMS, N=N), np.zeros(0), dt)
+    start, _ = gibbs_samples(shape, spacing, N, 1.0, realizations, np.random.default_rng(99))
+    h = start.reshape(realizations, lattice.n)
+    lin = scheme.linearization(h)
+    members = np.arange(realizations)
+    films, accepted = [], 0
+    for n in range(steps):
+        h, lin, ok, _ = scheme.step(h, lin, *scheme.inputs(members, n, 0, 0))
+        accepted += ok.sum()
+        if n >= burn and (n - burn) % every == 0:
+            films.append(h.reshape((realizations,) + shape))
+    mass = h.sum(axis=1) / lattice.n
+    return np.swapaxes(np.array(films), 0, 1), accepted / (steps * realizations), mass
+
+
+CASES = [
+    # dim, nodes per side, N, dt, realizations, steps, sample every, positivity binds
+    pytest.param(1, 32, 1.34, 1e-5, 48, 600, 5, False, id="1D-rms10%"),
+    pytest.param(1, 32, 4.0, 1e-5, 48, 600, 5, False, id="1D-rms30%"),
+    pytest.param(1, 32, 8.0, 1e-5, 48, 600, 5, True, id="1D-positivity-binds"),
+    pytest.param(2, 8, 1.05, 1e-3, 48, 250, 2, False, id="2D-rms10%"),
+    pytest.param(2, 8, 3.14, 1e-3, 48, 250, 2, False, id="2D-rms30%"),
+    pytest.param(2, 8, 4.0, 1e-3, 48, 250, 2, True, id="2D-positivity-binds"),
+]
+
+
+@pytest.mark.parametrize("dim, n, N, dt, realizations, steps, every, binds", CASES)
+def test_metropolis_samples_the_exact_gibbs_measure(dim, n, N, dt, realizations, steps, every,
+                                                     binds):
+    shape, spacing = (n,) * dim, (2.0 / n,) * dim
+    lam_max = dim * 4.0 / spacing[0] ** 2
+    assert lam_max ** 3 * dt >= 1e3  # at least the production stiffness (options/n8.opts at dt = 1e-6: 1e2 to 4e3)
+    rms = gaussian_rms(shape, spacing, N)
+    if binds:  # the Gaussian's 0.1% quantile of h is below 0.1 h0
+        assert 1.0 - 3.09 * rms < 0.1
+    films, accepted, mass = simulate(shape, spacing, N, dt, realizations, steps, 0, every)
+    reference, kept = gibbs_samples(shape, spacing, N, 1.0, 20000, np.random.default_rng(7))
+    out = gibbs_comparison(films, reference, spacing)
+    print(f"\n{dim}D n={n} N={N} a_max dt={lam_max ** 3 * dt:.2g} rms {rms:.3f} "
+          f"(Gaussian kept by positivity {kept:.3f}) accepted {accepted:.3f}")
+    print("S/exact  " + " ".join(f"{v:.2f}" for v in out["S_ratio"]))
+    print("S z      " + " ".join(f"{v:+.1f}" for v in out["S_z"]))
+    print("P(h < q) " + " ".join(f"q={q:.3f}: {a:.4f}/{b:.4f} ({z:+.1f})" for q, a, b, z in
+                                 zip(out["quantile"], out["fraction_below"],
+                                     out["fraction_below_reference"], out["fraction_below_z"])))
+    np.testing.assert_allclose(mass, 1.0, atol=1e-12)
+    assert np.all(films > 0)
+    assert np.abs(out["S_z"]).max() < 3
+    assert np.abs(out["fraction_below_z"]).max() < 3
+    if binds:
+        assert kept < 0.95  # the constraint changes the exact measure

@@ -1,0 +1,143 @@
+"""The Metropolis scheme: its model against model.py, the Brownian tree, batches, ranks,
+checkpoints, conservation and positivity (the Gibbs test is tests/test_gibbs.py)."""
+
+import h5py
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from conftest import ROOT, run_cli
+from tsblister.grid import H, P
+from tsblister.metropolis import Lattice, Metropolis
+from tsblister.model import flux_divergence, ito_drift
+from tsblister.noise import face_normals
+from tsblister.options import read_options
+from tsblister.simulation import Simulation
+
+N8 = ["-options_file", ROOT / "options/n8.opts", "-da_grid_x", 41, "-blister_quiet",
+      "-blister_nsave", 6, "-blister_save", "linear"]
+
+
+@pytest.mark.parametrize("dim, bc, spring", [(1, "pinned", 0.0), (1, "periodic", 0.0),
+                                             (2, "pinned", 30.0), (2, "periodic", 0.0)])
+def test_drift_is_the_model_residual(petsc_options, dim, bc, spring):
+    """-A grad E + kT div A of the dense lattice equals div(m grad p) + Ito drift of the TS
+    residual (model.py, on the DMDA) at a random positive state: two independent codes."""
+    n = 9 if dim == 1 else 6
+    petsc_options(da_grid_x=n, da_grid_y=n)
+    values = {"dim": dim, "bc": bc, "N": 3.0, "spring": spring, "quiet": 1}
+    params = read_options({f"blister_{k}": str(v) for k, v in values.items()})
+    sim = Simulation(PETSc.COMM_SELF, params)
+    grid, model = sim.grid, sim.problem
+    U = model.initial_state()
+    u = grid.owned(U, readonly=False)
+    u[..., H] = np.random.default_rng(3).uniform(0.3, 1.4, u[..., H].shape)
+    model.make_consistent(U)
+    g = grid.ghosted(U, model.local)
+    expected = flux_divergence(g[..., H], g[..., P], grid.spacing, model.face_mobility,
+                               grid.closed_faces)
+    expected = expected + ito_drift(g[..., H], grid.spacing, 3.0, model.skew, grid.closed_faces)
+    lattice = Lattice(grid.sizes, grid.spacing, grid.periodic)
+    h = grid.owned(U)[..., H].ravel()
+    scheme = Metropolis(lattice, params, h[~lattice.free], 1e-6)
+    free = h[lattice.free][None, :]
+    got = scheme.drift(free, scheme.m(free[:, lattice.lo_free], free[:, lattice.hi_free]))
+    want = expected.ravel()[lattice.free]
+    np.testing.assert_allclose(got[0], want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+
+
+def test_brownian_tree_halves_sum_to_the_whole():
+    """The increment over dt is the sum of its two dt/2 halves (and so on down), and every
+    level's normals are standard and independent of the level above."""
+    lower, comp = np.arange(5000), np.zeros(5000, int)
+    members = np.array([0, 3])
+    whole = face_normals(9, members, 17, 0, 0, lower, comp)
+    halves = [face_normals(9, members, 17, 1, k, lower, comp) for k in (0, 1)]
+    quarters = [face_normals(9, members, 17, 2, k, lower, comp) for k in range(4)]
+    np.testing.assert_allclose(whole, (halves[0] + halves[1]) / np.sqrt(2), atol=1e-12)
+    np.testing.assert_allclose(halves[1], (quarters[2] + quarters[3]) / np.sqrt(2), atol=1e-12)
+    for z in halves + quarters:
+        assert abs(z.mean()) < 0.03 and abs(z.std() - 1) < 0.03
+    assert abs(np.corrcoef(halves[0][0], halves[1][0])[0, 1]) < 0.03  # the bridge is free
+    assert abs(np.corrcoef(whole[0], halves[0][0])[0, 1] - np.sqrt(0.5)) < 0.03
+
+
+def run(tmp_path, name, *args, ranks=1):
+    out = tmp_path / f"{name}.h5"
+    r = run_cli(*N8, *args, "-blister_output", out, ranks=ranks)
+    assert r.returncode == 0, r.stderr
+    return h5py.File(out, "r")
+
+
+def test_batch_members_equal_single_runs(tmp_path):
+    """Member k of a batch of 3 (and of batches of 2 + 1) is a single run of realization k,
+    to round-off (4e-14 measured) and with the same accepted steps."""
+    common = ("-blister_t_end", 2e-5, "-blister_realizations", 3)
+    batch = run(tmp_path, "batch", *common, "-blister_batch", 3)
+    split = run(tmp_path, "split", *common, "-blister_batch", 2)
+    e = batch["ensemble"]
+    assert e["R"].shape == (3, 7)
+    for key in ("R", "H", "mass", "rejections"):
+        np.testing.assert_allclose(split["ensemble"][key][:], e[key][:], rtol=1e-9, err_msg=key)
+    for k in range(3):
+        one = run(tmp_path, f"one{k}", "-blister_t_end", 2e-5, "-blister_realization_first", k,
+                  "-blister_realizations", 1)
+        np.testing.assert_allclose(one["diagnostics/R"][:], e["R"][k], rtol=1e-9)
+        np.testing.assert_array_equal(one["interventions/rejections"][:], e["rejections"][k])
+    assert np.abs(e["R"][0] - e["R"][1]).max() > 1e-4  # own streams
+
+
+@pytest.mark.mpi
+def test_two_ranks_share_the_members(tmp_path):
+    common = ("-blister_t_end", 2e-5, "-blister_realizations", 5, "-blister_batch", 2)
+    one = run(tmp_path, "one", *common)
+    two = run(tmp_path, "two", *common, ranks=2)
+    for key in ("R", "H", "mass", "rejections", "h_mean"):
+        np.testing.assert_allclose(two["ensemble"][key][:], one["ensemble"][key][:], rtol=1e-9,
+                                   err_msg=key)
+
+
+@pytest.mark.parametrize("ranks", [1, pytest.param(2, marks=pytest.mark.mpi)])
+def test_stop_and_restart_continue_every_member_bitwise(tmp_path, ranks):
+    """A run stopped mid-batch (and between batches) and restarted from its checkpoint
+    repeats the uninterrupted run bit for bit, for every member."""
+    common = ("-blister_t_end", 2e-5, "-blister_realizations", 4, "-blister_batch", 1,
+              "-blister_checkpoint_steps", 40)
+    ref = run(tmp_path, "ref", *common, ranks=ranks)
+    out, ck = tmp_path / "run.h5", tmp_path / "run.ckpt"
+    r = run_cli(*N8, *common, "-blister_checkpoint", ck, "-blister_stop_at", 1.2e-5,
+                "-blister_output", out, ranks=ranks)
+    assert r.returncode == 0 and "stopped at t=1.200000e-05" in r.stderr, r.stderr
+    r = run_cli(*N8, *common, "-blister_checkpoint", ck, "-blister_restart", ck,
+                "-blister_output", out, ranks=ranks)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"] == "finished" and f.attrs["restarts"] == 1
+        for key in ("R", "H", "mass", "rejections", "h_mean"):
+            np.testing.assert_array_equal(f["ensemble"][key][:], ref["ensemble"][key][:],
+                                          err_msg=key)
+
+
+def test_restart_refuses_another_model(tmp_path):
+    ck = tmp_path / "run.ckpt"
+    common = ("-blister_t_end", 2e-5, "-blister_realizations", 1, "-blister_checkpoint", ck,
+              "-blister_output", tmp_path / "run.h5")
+    assert run_cli(*N8, *common, "-blister_stop_at", 1e-5).returncode == 0
+    r = run_cli(*N8, *common, "-blister_restart", ck, "-blister_spring", 100)
+    assert r.returncode == 2 and "-blister_spring is 100.0 here but 0.0" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_n8_conserves_mass_and_stays_positive(tmp_path):
+    """N = 8, eps = 0.01: 2000 Metropolis steps of 1e-6; no truncation, rejections counted."""
+    f = run(tmp_path, "long", "-blister_realizations", 2, "-blister_t_end", 2e-3, "-blister_dt", 1e-6,
+            "-blister_snapshot_every", 1)
+    e = f["ensemble"]
+    mass = e["mass"][:]
+    assert np.abs(mass / mass[:, :1] - 1).max() < 1e-12
+    assert f["snapshots/h"][:].min() > 0
+    rejected = e["rejections"][:]
+    assert np.all(np.diff(rejected, axis=1) >= 0) and rejected[:, -1].min() > 0
+    assert f["interventions/limited_faces"][:].max() == 0
+    print(f"N=8: {rejected[:, -1]} rejections of 2000 steps, mass error "
+          f"{np.abs(mass / mass[:, :1] - 1).max():.1e}, min h {f['snapshots/h'][:].min():.2e}")

@@ -1,0 +1,264 @@
+"""Batched ensembles of the Metropolis scheme: B members advance together in one set of
+numpy arrays (metropolis.py), the ranks share out the members, rank 0 writes.
+
+Member k of a batch is realization k of the ensemble with its own random stream, so it
+equals a single run of realization k whatever the batch size or the rank count. The rows,
+snapshots and interventions of every member are kept as for the TS path and written by
+output.Output; a checkpoint (every -blister_checkpoint_steps steps, on a signal, or at
+-blister_stop_at) holds the current batches of all ranks and the members already done.
+"""
+
+import os
+import time
+
+import h5py
+import numpy as np
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from . import checkpoint as ckpt
+from .grid import Grid
+from .metropolis import Lattice, Metropolis
+from .model import Blister
+from .options import InputError
+from .simulation import _SIGNAL, Interrupted
+from .trackers import DIAGNOSTICS, INTERVENTIONS, save_times
+
+FORMAT = "tsblister-batch-checkpoint-1"
+
+
+def noise_level(params):
+    """Level of -blister_dt in the Brownian tree of -blister_noise_dt: dt = noise_dt/2^level."""
+    base = params["noise_dt"] or params["dt"]
+    level = int(round(np.log2(base / params["dt"])))
+    if level < 0 or abs(base / 2 ** level - params["dt"]) > 1e-9 * params["dt"]:
+        raise InputError(f"-blister_dt: {params['dt']:g} must be -blister_noise_dt "
+                         f"({base:g}) over a power of 2")
+    return level
+
+
+class BatchEnsemble:
+    """The realizations of a noisy run, integrated in batches by the Metropolis scheme."""
+
+    def __init__(self, comm, params):
+        self.params, self.comm = params, comm.tompi4py()
+        self.grid = grid = Grid(PETSc.COMM_SELF, params["dim"], params["L"], params["bc"],
+                                default_nodes=201 if params["dim"] == 1 else 81)
+        self.lattice = lat = Lattice(grid.sizes, grid.spacing, grid.periodic)
+        h0 = Blister(grid, params).initial_height().ravel()
+        self.h_start, self.h_fixed = h0.copy(), h0[~lat.free]
+        self.level = noise_level(params)
+        self.scheme = Metropolis(lat, params, self.h_fixed, params["dt"])
+        self.weights = grid.quadrature_weights().ravel()
+        self.mesh = [np.broadcast_to(c, grid.owned_shape[:-1]).ravel() for c in grid.mesh()]
+        times = save_times(params)
+        self.save_steps = np.round(times / params["dt"]).astype(int)
+        self.n_end = int(self.save_steps[-1])
+        self.last = time.monotonic()  # of the last checkpoint
+
+    # ----- per-member diagnostics -----
+    def full(self, h_free):
+        """Heights on every node (members, nodes) from the free-node values."""
+        out = np.tile(self.h_start, (h_free.shape[0], 1))
+        out[:, self.lattice.free] = h_free
+        return out
+
+    def diagnostics(self, h):
+        """mass, H, R, X of every member of a (members, nodes) array, as diagnostics.py."""
+        eps = self.params["eps"]
+        b = np.maximum(h - eps, 0.0) * self.weights
+        vol = b.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            centre = np.stack([b @ x for x in self.mesh], axis=1) / vol[:, None]
+            r2 = sum(b @ x ** 2 for x in self.mesh) / vol - np.sum(centre ** 2, axis=1)
+        return {"mass": h @ self.weights, "H": h.max(axis=1),
+                "R": np.sqrt(np.maximum(r2, 0.0)),
+                "X": centre[:, 0] if self.grid.dim == 1 else centre}
+
+    # ----- running -----
+    def members(self):
+        """This rank's realizations, in rounds of at most -blister_batch members."""
+        p = self.params
+        everyone = p["realization_first"] + np.arange(p["realizations"])
+        mine = everyone[self.comm.rank::self.comm.size]
+        rounds = -(-p["realizations"] // (self.comm.size * p["batch"]))
+        return [mine[k * p["batch"]:(k + 1) * p["batch"]] for k in range(rounds)]
+
+    def run(self, output, options_text, resume=None, progress=True):
+        """Run every round; rank 0 writes each finished round. Raises Interrupted."""
+        p = self.params
+        runs = [] if resume is None else resume["runs"]
+        started = time.perf_counter()
+        rounds = self.members()
+        first_round = 0 if resume is None else resume["round"]
+        for k in range(first_round, len(rounds)):
+            state = resume["batch"] if resume is not None and k == first_round else None
+            done = self._round(k, rounds[k], output, runs, options_text, state, started,
+                               progress)
+            gathered = self.comm.gather(done, root=0)
+            if self.comm.rank == 0:
+                runs = sorted(runs + [r for g in gathered for r in g],
+                              key=lambda r: r["realization"])
+                if p["realizations"] > 1:
+                    output.ensemble(runs)
+            runs = self.comm.bcast(runs if self.comm.rank == 0 else None, root=0)
+        return runs
+
+    def _round(self, k, realizations, output, runs, options_text, state, started, progress):
+        p, scheme = self.params, self.scheme
+        stream = output if p["realizations"] == 1 else None
+        if state is None:
+            h = np.tile(self.h_start[self.lattice.free], (len(realizations), 1))
+            n, rows, snaps = 0, self._empty_rows(len(realizations)), \
+                [{"t": [], "h": []} for _ in realizations]
+            counts = np.zeros((2, len(realizations)), dtype=np.int64)
+            self._record(0, h, rows, snaps, counts, stream)
+        else:
+            h, n, rows, snaps, counts = state
+        lin = scheme.linearization(h)
+        mask = (1 << self.level) - 1
+        next_save = int(np.searchsorted(self.save_steps, n, side="right"))
+        while n < self.n_end:
+            xi, zeta, u = scheme.inputs(realizations, n >> self.level, self.level, n & mask)
+            h, lin, accepted, positive = scheme.step(h, lin, xi, zeta, u)
+            counts[0] += ~accepted
+            counts[1] += ~positive
+            n += 1
+            if next_save < len(self.save_steps) and n == self.save_steps[next_save]:
+                self._record(n, h, rows, snaps, counts, stream)
+                next_save += 1
+                if progress and self.comm.rank == 0 and not p["quiet"] and len(realizations):
+                    print(f"t={n * p['dt']:.4e} round {k + 1}: <R>={np.mean(rows['R'][-1]):.5g}"
+                          f" accepted={1 - counts[0].sum() / max(n * len(realizations), 1):.3f}"
+                          f" wall={time.perf_counter() - started:.1f}s", flush=True)
+            self._maybe_checkpoint(k, n, h, rows, snaps, counts, realizations, runs,
+                                   options_text, output)
+        return [{"realization": int(r), "snapshots": snaps[i],
+                 "rows": {key: np.array([row[i] for row in rows[key]]) for key in rows}}
+                for i, r in enumerate(realizations)]
+
+    def _empty_rows(self, count):
+        return {key: [] for key in ("t",) + DIAGNOSTICS + INTERVENTIONS}
+
+    def _record(self, n, h_free, rows, snaps, counts, stream):
+        p = self.params
+        full = self.full(h_free)
+        values = self.diagnostics(full)
+        zero = np.zeros(len(full))
+        values.update(limited_faces=zero, snes_failures=zero, step_rejections=zero,
+                      rejections=counts[0].astype(float), nonpositive=counts[1].astype(float))
+        rows["t"].append(np.full(len(full), n * p["dt"]))
+        for key in DIAGNOSTICS + INTERVENTIONS:
+            rows[key].append(np.array(values[key]))
+        index = len(rows["t"]) - 1
+        snap = p["snapshot_every"] and index % p["snapshot_every"] == 0
+        shape = tuple(reversed(self.grid.sizes))
+        if snap:
+            for i, s in enumerate(snaps):
+                s["t"].append(n * p["dt"])
+                s["h"].append(full[i].reshape(shape))
+        if stream is not None and len(full):
+            one = {key: (values[key][0] if key != "X" else values["X"][0]) for key in values}
+            stream.append_row(n * p["dt"], one, full[0].reshape(shape) if snap else None, snap)
+
+    # ----- checkpoints -----
+    def _maybe_checkpoint(self, k, n, h, rows, snaps, counts, realizations, runs,
+                          options_text, output):
+        """Write the checkpoint when due: every -blister_checkpoint_steps steps, after
+        -blister_checkpoint_seconds of wall time (any rank's clock), at -blister_stop_at or
+        on a signal. The scheme keeps no history, so where it is written changes nothing."""
+        p = self.params
+        clock = p["checkpoint_seconds"] and time.monotonic() - self.last >= p["checkpoint_seconds"]
+        flags = np.array([_SIGNAL["number"], int(bool(clock))])
+        self.comm.Allreduce(MPI.IN_PLACE, flags, op=MPI.MAX)  # every rank acts alike
+        signalled, clock = int(flags[0]), bool(flags[1])
+        stop = p["stop_at"] > 0 and n * p["dt"] >= p["stop_at"] * (1 - 1e-12) and n < self.n_end
+        due = (p["checkpoint_steps"] and n % p["checkpoint_steps"] == 0) or clock
+        if p["checkpoint"] and n < self.n_end and (due or stop or signalled):
+            self.write(p["checkpoint"], k, n, h, rows, snaps, counts, realizations, runs,
+                       options_text, output.rows())
+            self.last = time.monotonic()
+        if stop or signalled:
+            why = f"signal {signalled}" if signalled else f"-blister_stop_at {p['stop_at']:g}"
+            raise Interrupted(f"round {k + 1} stopped at t={n * p['dt']:.6e} after {n} steps "
+                              f"({why})", bool(signalled))
+
+    def write(self, path, k, n, h, rows, snaps, counts, realizations, runs, options_text,
+              output_rows):
+        """Collective: gather every rank's batch and write one checkpoint atomically."""
+        mine = {"realizations": np.asarray(realizations), "h": h, "counts": counts,
+                "rows": {key: np.array(v) for key, v in rows.items()},
+                "snapshots": [np.array(s["h"]) for s in snaps], "snapshot_t": snaps and snaps[0]["t"]}
+        everyone = self.comm.gather(mine, root=0)
+        if self.comm.rank != 0:
+            return
+        tmp = path + ".tmp"
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update(format=FORMAT, tsblister_version=ckpt.__version__, round=k, step=n,
+                           options=options_text, output_rows=np.array(output_rows),
+                           ranks=self.comm.size)
+            ident = f.create_group("identity")
+            for key, value in ckpt.identity(self.params, self.grid).items():
+                ident.attrs[key] = value
+            for r, part in enumerate(everyone):
+                g = f.create_group(f"rank{r:05d}")
+                g["realizations"], g["h"], g["counts"] = part["realizations"], part["h"], \
+                    part["counts"]
+                g["snapshot_t"] = np.asarray(part["snapshot_t"] or [], dtype=float)
+                for key, value in part["rows"].items():
+                    g[f"rows/{key}"] = value
+                for i, s in enumerate(part["snapshots"]):
+                    g[f"snapshots/{i:06d}"] = s
+            ckpt.write_runs(f.create_group("ensemble_state"), runs)
+            f.flush()
+            os.fsync(f.id.get_vfd_handle())
+        ckpt.replace(tmp, path)
+
+    def read(self, path):
+        """Read a batch checkpoint (rank 0) and hand each rank its batch."""
+        state, error = None, None
+        if self.comm.rank == 0:
+            try:
+                state = self._read(path)
+            except InputError as err:
+                error = str(err)
+        error = self.comm.bcast(error, root=0)
+        if error:
+            raise InputError(error)
+        parts = self.comm.scatter(state["parts"] if state else None, root=0)
+        shared = self.comm.bcast(None if state is None else
+                                 {k: v for k, v in state.items() if k != "parts"}, root=0)
+        h, rows, snaps, counts, realizations = parts
+        expected = self.members()[shared["round"]]
+        if not np.array_equal(expected, realizations):
+            raise InputError(f"-blister_restart: '{path}' was written on {shared['ranks']} "
+                             f"ranks with another share of the members; restart on as many")
+        shared["batch"] = (h, shared["step"], rows, snaps, counts)
+        return shared
+
+    def _read(self, path):
+        where = f"-blister_restart: '{path}'"
+        f = ckpt.open_checkpoint(path, FORMAT)
+        with f:
+            try:
+                ckpt.check_identity(f, ckpt.identity(self.params, self.grid), where)
+                ranks = int(f.attrs["ranks"])
+                if ranks != self.comm.size:
+                    raise InputError(f"{where}: written on {ranks} ranks, this run has "
+                                     f"{self.comm.size}; restart on as many")
+                parts = []
+                for r in range(ranks):
+                    g = f[f"rank{r:05d}"]
+                    count = g["h"].shape[0]
+                    rows = {key: [row for row in g[f"rows/{key}"][()]] for key in g["rows"]}
+                    t = list(g["snapshot_t"][()])
+                    snaps = [{"t": list(t), "h": list(g[f"snapshots/{i:06d}"][()])}
+                             for i in range(count)]
+                    parts.append((g["h"][()], rows, snaps, g["counts"][()],
+                                  g["realizations"][()]))
+                return {"round": int(f.attrs["round"]), "step": int(f.attrs["step"]),
+                        "ranks": ranks, "parts": parts,
+                        "output_rows": tuple(int(v) for v in f.attrs["output_rows"]),
+                        "runs": ckpt.read_runs(f["ensemble_state"])}
+            except (KeyError, OSError, ValueError) as err:
+                raise InputError(f"{where}: truncated or corrupt ({err})") from None

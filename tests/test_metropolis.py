@@ -8,7 +8,7 @@ from petsc4py import PETSc
 
 from conftest import ROOT, run_cli
 from tsblister.grid import H, P
-from tsblister.metropolis import Lattice, Metropolis
+from tsblister.metropolis import FaceMetropolis, Lattice, Metropolis
 from tsblister.model import flux_divergence, ito_drift
 from tsblister.noise import face_normals
 from tsblister.options import read_options
@@ -44,6 +44,35 @@ def test_drift_is_the_model_residual(petsc_options, dim, bc, spring):
     got = scheme.drift(free, scheme.m(free[:, lattice.lo_free], free[:, lattice.hi_free]))
     want = expected.ravel()[lattice.free]
     np.testing.assert_allclose(got[0], want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+
+
+def test_face_coordinates_give_the_same_moves_and_densities():
+    """1D pinned: the face form (FaceMetropolis, the production form) and the nodal form
+    propose the same moves from the same random input, with the same log acceptance
+    ratios, on a rough film h in [0.3, 1.5] of 17 nodes, where both are well conditioned
+    (at 33 nodes the nodal form's ratios are already off by 6e-4, at 41 on an eps film by
+    1e-2, at 201 by 1e5: why the face form is the production form)."""
+    n, dt = 17, 2e-6
+    lattice = Lattice((n,), (2.0 / (n - 1),), periodic=False)
+    params = dict(N=3.0, ito_correction=True, mobility="entropy", vdw=0.0, spring=20.0,
+                  spring_length=0.5, seed=4)
+    rng = np.random.default_rng(8)
+    h_fixed = np.array([1.0, 1.0])
+    h = rng.uniform(0.3, 1.5, (6, lattice.n))
+    ratios = []
+    for kind in (Metropolis, FaceMetropolis):
+        scheme = kind(lattice, params, h_fixed, dt)
+        lin = scheme.linearization(h)
+        xi, zeta, _ = scheme.inputs(np.arange(6), 5, 0, 0)
+        y, v = scheme.propose(h, lin, xi, zeta)
+        new = scheme.linearization(y)
+        ratios.append((y, -(new["E"] - lin["E"]) / scheme.kT + scheme._log_density(new, -v)
+                       - scheme._log_density(lin, v)))
+    (y_node, r_node), (y_face, r_face) = ratios
+    assert np.abs(y_node - h).max() > 1e-3
+    np.testing.assert_allclose(y_face, y_node, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(r_face, r_node, rtol=0, atol=1e-6)
+    assert np.abs(r_node).max() > 1e-3  # the test is not trivially 0 = 0
 
 
 def test_brownian_tree_halves_sum_to_the_whole():

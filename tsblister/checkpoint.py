@@ -74,8 +74,9 @@ def replace(tmp, path):
         os.close(folder)
 
 
-def open_checkpoint(path, fmt):
-    """Open a checkpoint of format `fmt` for reading; InputError names what is wrong."""
+def open_checkpoint(path, fmt, versions=()):
+    """Open a checkpoint of format `fmt` written by this tsblister (and by the `versions`,
+    (attribute, value) pairs); InputError names what is wrong."""
     where = f"-blister_restart: '{path}'"
     if not os.path.isfile(path):
         raise InputError(f"{where}: no such file")
@@ -84,9 +85,16 @@ def open_checkpoint(path, fmt):
     except OSError as err:
         raise InputError(f"{where}: not a readable HDF5 checkpoint ({err.__class__.__name__})") \
             from None
-    if f.attrs.get("format") != fmt or f.attrs.get("tsblister_version") != __version__:
+    try:
+        if f.attrs.get("format") != fmt:
+            raise InputError(f"{where}: not a tsblister checkpoint of format {fmt}")
+        for key, mine in (("tsblister_version", __version__),) + tuple(versions):
+            if f.attrs.get(key) != mine:
+                raise InputError(f"{where}: written by {key.split('_')[0]} "
+                                 f"{f.attrs.get(key)}, this is {mine}")
+    except InputError:
         f.close()
-        raise InputError(f"{where}: not a tsblister {__version__} checkpoint of format {fmt}")
+        raise
     return f
 
 
@@ -165,22 +173,9 @@ def read(path, sim):
 
 def _read(path, sim):
     where = f"-blister_restart: '{path}'"
-    if not os.path.isfile(path):
-        raise InputError(f"{where}: no such file")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as err:
-        raise InputError(f"{where}: not a readable HDF5 checkpoint ({err.__class__.__name__})") \
-            from None
+    f = open_checkpoint(path, FORMAT, (("petsc_version", _petsc_version()),))
     with f:
         try:
-            if f.attrs.get("format") != FORMAT:
-                raise InputError(f"{where}: not a tsblister checkpoint of format {FORMAT}")
-            for key, mine in (("tsblister_version", __version__),
-                              ("petsc_version", _petsc_version())):
-                if f.attrs[key] != mine:
-                    raise InputError(f"{where}: written by {key.split('_')[0]} {f.attrs[key]}, "
-                                     f"this is {mine}")
             check_identity(f, identity(sim.params, sim.grid), where)
             U = f["state/U"][()]
             tr = f["tracker"]

@@ -35,20 +35,9 @@ are dense in the free nodes: 1D grids and small 2D grids.
 
 import numpy as np
 
+from .jacobian import mobility_derivatives
 from .model import adhesion_pressure
 from .noise import auxiliary_normals, face_normals, uniforms
-
-
-def mobility_and_slopes(kind):
-    """(m, dm/da, dm/db) of the face mobility m(a, b)."""
-    if kind == "arithmetic":
-        return (lambda a, b: 0.5 * (a ** 3 + b ** 3), lambda a, b: 1.5 * a ** 2,
-                lambda a, b: 1.5 * b ** 2)
-    if kind == "entropy":
-        return (lambda a, b: 2.0 * a ** 2 * b ** 2 / (a + b),
-                lambda a, b: 2.0 * a * b ** 2 * (a + 2.0 * b) / (a + b) ** 2,
-                lambda a, b: 2.0 * a ** 2 * b * (b + 2.0 * a) / (a + b) ** 2)
-    raise ValueError(kind)
 
 
 def adhesion_energy(h, vdw, spring, spring_length):
@@ -140,7 +129,7 @@ class Metropolis:
         self.params = params
         self.kT = 0.5 * params["N"] ** 2
         self.ito = params["ito_correction"]
-        self.m, self.m_a, self.m_b = mobility_and_slopes(params["mobility"])
+        self.m, self.m_a, self.m_b = mobility_derivatives(params["mobility"])
         self.adhesion = (params["vdw"], params["spring"], params["spring_length"])
         self.seed = params["seed"]
         self.bvec = lat.lap_fixed @ h_fixed  # lap h on free nodes: lap_free h + bvec
@@ -257,3 +246,67 @@ class Metropolis:
         zeta = auxiliary_normals(self.seed, realizations, interval, level, position,
                                  lat.n - 1)
         return xi, zeta, uniforms(self.seed, realizations, interval, level, position)
+
+
+class FaceMetropolis(Metropolis):
+    """The same Metropolis step in face coordinates, where G^T is one to one (1D, pinned).
+
+    A move is y = h + G^T w with w the mass moved across each face. In w the proposal is
+    (I + dt D K) w = dt phi + noise, D = diag(m_f/dV), K = G L G^T = Y^T Y, phi the face
+    drift (f = G^T phi), with the noise of the node form mapped to faces; symmetrized,
+    every matrix is I + dt D^(1/2) K D^(1/2) or 2 I + dt D^(1/2) K D^(1/2), whose Cholesky
+    factors are stable whatever the range of m, and log det C = sum log m + const. The
+    proposals and densities are those of `Metropolis` (tests/test_metropolis.py checks the
+    two against each other), at fewer and better-conditioned factorizations.
+    """
+
+    def __init__(self, lattice, params, h_fixed, dt):
+        super().__init__(lattice, params, h_fixed, dt)
+        if lattice.G.shape[0] != lattice.n - 1:
+            raise ValueError("face coordinates need a one-to-one G^T (1D, pinned)")
+        self.K = self.Y.T @ self.Y
+
+    def face_drift(self, h, m):
+        """phi with drift = G^T phi (see Metropolis.drift)."""
+        lat = self.lat
+        a, b = h[:, lat.lo_free], h[:, lat.hi_free]
+        q = m * _rows(self.energy_gradient(h), lat.G.T)
+        if self.ito:
+            q = q - self.kT * (self.m_b(a, b) - self.m_a(a, b)) / lat.dx
+        return -q / lat.dV
+
+    def linearization(self, h):
+        lat, dt = self.lat, self.dt
+        m = self.m(h[:, lat.lo_free], h[:, lat.hi_free])
+        d = m / lat.dV
+        root = np.sqrt(d)
+        Chat = root[:, :, None] * self.K * root[:, None, :]
+        eye = np.eye(Chat.shape[-1])
+        one, two = eye + dt * Chat, 2.0 * eye + dt * Chat
+        logdet = np.sum(np.log(d), axis=-1)
+        for weight, M in ((1.0, two), (-2.0, one)):
+            logdet = logdet + 2.0 * weight * np.sum(
+                np.log(np.diagonal(np.linalg.cholesky(M), axis1=1, axis2=2)), axis=-1)
+        return {"m": m, "d": d, "one_inv": np.linalg.inv(one), "two_inv": np.linalg.inv(two),
+                "f": self.face_drift(h, m), "E": self.energy(h), "logdet": logdet}
+
+    def _log_density(self, lin, w):
+        dt, d = self.dt, lin["d"]
+        r = w + dt * d * _rows(w, self.K) - dt * lin["f"]
+        s = r / np.sqrt(d)
+        return -0.5 * np.sum(s * _apply(lin["two_inv"], s), axis=-1) / (self.kT * dt) - \
+            0.5 * lin["logdet"]
+
+    def propose(self, h, lin, xi, zeta):
+        dt, d = self.dt, lin["d"]
+        rhs = dt * lin["f"] + np.sqrt(2.0 * self.kT * dt * d) * xi
+        rhs = rhs + np.sqrt(self.kT) * dt * d * _rows(zeta, self.Y)
+        root = np.sqrt(d)
+        w = root * _apply(lin["one_inv"], rhs / root)
+        return h + _rows(w, self.lat.G), w
+
+
+def make_scheme(lattice, params, h_fixed, dt):
+    """The Metropolis step in face coordinates where they exist (1D pinned), else nodal."""
+    kind = FaceMetropolis if lattice.dim == 1 and not lattice.periodic else Metropolis
+    return kind(lattice, params, h_fixed, dt)

@@ -4,7 +4,8 @@ numpy arrays (metropolis.py), the ranks share out the members, rank 0 writes.
 Member k of a batch is realization k of the ensemble with its own random stream, so it
 equals a single run of realization k whatever the batch size or the rank count. The rows,
 snapshots and interventions of every member are kept as for the TS path and written by
-output.Output; a checkpoint (every -blister_checkpoint_steps steps, on a signal, or at
+output.Output; a checkpoint (every -blister_checkpoint_steps steps, after
+-blister_checkpoint_seconds, on a signal, or at
 -blister_stop_at) holds the current batches of all ranks and the members already done.
 """
 
@@ -85,7 +86,8 @@ class BatchEnsemble:
         return [mine[k * p["batch"]:(k + 1) * p["batch"]] for k in range(rounds)]
 
     def run(self, output, options_text, resume=None, progress=True):
-        """Run every round; rank 0 writes each finished round. Raises Interrupted."""
+        """Run every round; rank 0 writes each finished round (and keeps them, for the
+        checkpoints). Raises Interrupted."""
         p = self.params
         runs = [] if resume is None else resume["runs"]
         started = time.perf_counter()
@@ -101,16 +103,14 @@ class BatchEnsemble:
                               key=lambda r: r["realization"])
                 if p["realizations"] > 1:
                     output.ensemble(runs)
-            runs = self.comm.bcast(runs if self.comm.rank == 0 else None, root=0)
-        return runs
 
     def _round(self, k, realizations, output, runs, options_text, state, started, progress):
         p, scheme = self.params, self.scheme
         stream = output if p["realizations"] == 1 else None
         if state is None:
             h = np.tile(self.h_start[self.lattice.free], (len(realizations), 1))
-            n, rows, snaps = 0, self._empty_rows(len(realizations)), \
-                [{"t": [], "h": []} for _ in realizations]
+            n, rows = 0, {key: [] for key in ("t",) + DIAGNOSTICS + INTERVENTIONS}
+            snaps = [{"t": [], "h": []} for _ in realizations]
             counts = np.zeros((2, len(realizations)), dtype=np.int64)
             self._record(0, h, rows, snaps, counts, stream)
         else:
@@ -137,9 +137,6 @@ class BatchEnsemble:
                  "rows": {key: np.array([row[i] for row in rows[key]]) for key in rows}}
                 for i, r in enumerate(realizations)]
 
-    def _empty_rows(self, count):
-        return {key: [] for key in ("t",) + DIAGNOSTICS + INTERVENTIONS}
-
     def _record(self, n, h_free, rows, snaps, counts, stream):
         p = self.params
         full = self.full(h_free)
@@ -158,7 +155,7 @@ class BatchEnsemble:
                 s["t"].append(n * p["dt"])
                 s["h"].append(full[i].reshape(shape))
         if stream is not None and len(full):
-            one = {key: (values[key][0] if key != "X" else values["X"][0]) for key in values}
+            one = {key: value[0] for key, value in values.items()}
             stream.append_row(n * p["dt"], one, full[0].reshape(shape) if snap else None, snap)
 
     # ----- checkpoints -----

@@ -126,7 +126,6 @@ class Metropolis:
     def __init__(self, lattice, params, h_fixed, dt):
         self.lat = lat = lattice
         self.dt = dt
-        self.params = params
         self.kT = 0.5 * params["N"] ** 2
         self.ito = params["ito_correction"]
         self.m, self.m_a, self.m_b = mobility_derivatives(params["mobility"])
@@ -161,14 +160,19 @@ class Metropolis:
             p = p + adhesion_pressure(h, *self.adhesion)
         return self.lat.dV * p
 
-    def drift(self, h, m):
-        """-A grad E + kT div A on the free nodes, for face mobilities m."""
+    def face_drift(self, h, m):
+        """phi with drift = G^T phi: the face fluxes of -A grad E + kT div A for face
+        mobilities m."""
         lat = self.lat
         a, b = h[:, lat.lo_free], h[:, lat.hi_free]
         q = m * _rows(self.energy_gradient(h), lat.G.T)
         if self.ito:
             q = q - self.kT * (self.m_b(a, b) - self.m_a(a, b)) / lat.dx
-        return -_rows(q, lat.G) / lat.dV
+        return -q / lat.dV
+
+    def drift(self, h, m):
+        """-A grad E + kT div A on the free nodes, for face mobilities m."""
+        return _rows(self.face_drift(h, m), self.lat.G)
 
     def linearization(self, h):
         """What a move from h needs: the face mobility m, C = L^(1/2) A L^(1/2) = B B^T
@@ -265,15 +269,6 @@ class FaceMetropolis(Metropolis):
         if lattice.G.shape[0] != lattice.n - 1:
             raise ValueError("face coordinates need a one-to-one G^T (1D, pinned)")
         self.K = self.Y.T @ self.Y
-
-    def face_drift(self, h, m):
-        """phi with drift = G^T phi (see Metropolis.drift)."""
-        lat = self.lat
-        a, b = h[:, lat.lo_free], h[:, lat.hi_free]
-        q = m * _rows(self.energy_gradient(h), lat.G.T)
-        if self.ito:
-            q = q - self.kT * (self.m_b(a, b) - self.m_a(a, b)) / lat.dx
-        return -q / lat.dV
 
     def linearization(self, h):
         lat, dt = self.lat, self.dt

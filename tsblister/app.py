@@ -83,9 +83,7 @@ def _run(PETSc, params, rank):
     resume = None
     if params["restart"]:
         resume = checkpoint.read(params["restart"], sim)
-        if params["output"] and not os.path.isfile(params["output"]):
-            raise InputError(f"-blister_output: '{params['output']}' is missing; a restart "
-                             "continues the output of the checkpointed run")
+        _check_restart_output(params)
 
     options_text = _options_text(PETSc)
     metadata = _metadata(PETSc, params, options_text)
@@ -102,6 +100,15 @@ def _run(PETSc, params, rank):
     catch_signals()
     return _finish(rank, params, output,
                    lambda: run_ensemble(sim, output, params, options_text, resume, world))
+
+
+def _check_restart_output(params):
+    """A restart continues the output of the checkpointed run: it must be there."""
+    from .options import InputError
+
+    if params["output"] and not os.path.isfile(params["output"]):
+        raise InputError(f"-blister_output: '{params['output']}' is missing; a restart "
+                         "continues the output of the checkpointed run")
 
 
 def _metadata(PETSc, params, options_text):
@@ -134,9 +141,7 @@ def _run_batched(PETSc, params, rank):
     resume = None
     if params["restart"]:
         resume = ens.read(params["restart"])
-        if params["output"] and not os.path.isfile(params["output"]):
-            raise InputError(f"-blister_output: '{params['output']}' is missing; a restart "
-                             "continues the output of the checkpointed run")
+        _check_restart_output(params)
     options_text = _options_text(PETSc)
     output = Output(params["output"], ens.grid, params, _metadata(PETSc, params, options_text),
                     writer=rank == 0,

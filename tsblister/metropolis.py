@@ -55,6 +55,11 @@ def _apply(V, x):
     return (V @ x[..., None])[..., 0]
 
 
+def _logdet_spd(M):
+    """log det of a batch of symmetric positive definite matrices (Cholesky)."""
+    return 2.0 * np.sum(np.log(np.diagonal(np.linalg.cholesky(M), axis1=1, axis2=2)), axis=-1)
+
+
 def _rows(x, M):
     """x M for a batch of rows x: one vector-matrix product per member, so that a member's
     numbers do not depend on how many others share its batch (a single (members x k) product
@@ -193,9 +198,7 @@ class Metropolis:
         eye = np.eye(C.shape[-1])
         one, two = eye + dt * C, 2.0 * eye + dt * C
         logdet = 2.0 * np.sum(np.log(np.abs(np.diagonal(R, axis1=1, axis2=2))), axis=-1)
-        for weight, M in ((1.0, two), (-2.0, one)):
-            logdet = logdet + 2.0 * weight * np.sum(
-                np.log(np.diagonal(np.linalg.cholesky(M), axis1=1, axis2=2)), axis=-1)
+        logdet = logdet + _logdet_spd(two) - 2.0 * _logdet_spd(one)
         return {"m": m, "C": C, "one_inv": np.linalg.inv(one),
                 "gram": R_inv @ np.swapaxes(R_inv, 1, 2) @ np.linalg.inv(two),
                 "f": _rows(self.drift(h, m), self.W.T), "E": self.energy(h), "logdet": logdet}
@@ -279,9 +282,7 @@ class FaceMetropolis(Metropolis):
         eye = np.eye(Chat.shape[-1])
         one, two = eye + dt * Chat, 2.0 * eye + dt * Chat
         logdet = np.sum(np.log(d), axis=-1)
-        for weight, M in ((1.0, two), (-2.0, one)):
-            logdet = logdet + 2.0 * weight * np.sum(
-                np.log(np.diagonal(np.linalg.cholesky(M), axis1=1, axis2=2)), axis=-1)
+        logdet = logdet + _logdet_spd(two) - 2.0 * _logdet_spd(one)
         return {"m": m, "d": d, "one_inv": np.linalg.inv(one), "two_inv": np.linalg.inv(two),
                 "f": self.face_drift(h, m), "E": self.energy(h), "logdet": logdet}
 

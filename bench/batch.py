@@ -1,9 +1,10 @@
-"""Cost of the batched Metropolis ensembles: microseconds per realization-step, whole run.
+"""Cost of the batched Metropolis ensembles: microseconds per realization-step.
 
 For each case, batch size B and rank count, runs `python -m tsblister` with M members
-(-blister_batch B) for a fixed number of steps and prints the wall time of the whole
-process (start-up included) over (M x steps), and the acceptance. The TS scheme
-(-blister_noise_scheme implicit, one member after another) is measured alongside.
+(-blister_batch B) for S and for 2S steps and prints the wall time of the whole process
+(start-up included) over (M x 2S), the marginal cost (wall(2S) - wall(S))/(M x S), which
+leaves out start-up, and the acceptance. The TS scheme (-blister_noise_scheme implicit, one
+member after another) is measured alongside.
 
     python bench/batch.py            # about 10 minutes here
     python bench/batch.py --quick
@@ -26,8 +27,9 @@ CASES = {
     "1D 201 nodes": ["-options_file", "options/n8.opts", "-da_grid_x", "201",
                      "-blister_dt", "3.125e-8"],
     "2D 41^2, N = 1": ["-options_file", "options/n0_2d.opts", "-da_grid_x", "41",
-                       "-da_grid_y", "41", "-blister_N", "1", "-blister_dt", "1.6e-6",
-                       "-ts_type", "theta", "-ts_adapt_type", "none"],
+                       "-da_grid_y", "41", "-blister_N", "1", "-blister_dt", "1e-8",
+                       "-blister_noise_dt", "1e-8", "-ts_type", "theta", "-ts_adapt_type",
+                       "none"],
 }
 
 
@@ -52,30 +54,34 @@ def measure(args, members, steps, ranks, out):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps, one case")
+    ap.add_argument("--case", help="only the cases whose name starts with this")
     args = ap.parse_args()
     os.makedirs(ROOT / "out", exist_ok=True)
     out = ROOT / "out" / "bench_batch.h5"
-    print("| case | scheme | M | B | ranks | steps | wall (s) | µs per realization-step | "
-          "accepted |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| case | scheme | M | B | ranks | 2S steps | wall (s) | µs per realization-step, "
+          "whole process | µs per realization-step, marginal | accepted |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, case in CASES.items():
         two_d = name.startswith("2D")
-        if args.quick and name != "1D 41 nodes (options/n8.opts)":
+        if (args.quick and name != "1D 41 nodes (options/n8.opts)") or \
+                (args.case and not name.startswith(args.case)):
             continue
-        steps = 20 if args.quick else (2 if two_d else (50 if "201" in name else 500))
-        runs = [("metropolis", m, b, r) for b in (1, 8, 40) for r in (1, 2)
-                for m in [20 if two_d else 40]]
-        if two_d:  # dense matrices of 1681 nodes: one member is enough to show the cost
-            runs = [("metropolis", 1, 1, 1)]
-        runs.append(("implicit", 4, 1, 1))
+        steps = 10 if args.quick else (40 if two_d else (100 if "201" in name else 500))
+        members = 20 if two_d else 40
+        runs = [("metropolis", members, b, r) for b in (1, 8, 20 if two_d else 40)
+                for r in (1, 2)]
+        runs.append(("implicit", 1 if two_d else 4, 1, 1))
         for scheme, m, b, ranks in runs:
             extra = case + ["-blister_noise_scheme", scheme, "-blister_batch", str(b)]
             if scheme == "implicit" and "-blister_dt" in case:  # one increment per step
                 extra += ["-blister_noise_dt", case[case.index("-blister_dt") + 1]]
-            wall, per, acc = measure(extra, m, steps, ranks, out)
+            short, _, _ = measure(extra, m, steps, ranks, out)
+            wall, per, acc = measure(extra, m, 2 * steps, ranks, out)
+            marginal = 1e6 * (wall - short) / (m * steps)
             acc_text = f"{acc:.3f}" if scheme == "metropolis" else "(no test)"
             print(f"| {name} | {scheme} | {m} | {b if scheme == 'metropolis' else 1} | "
-                  f"{ranks} | {steps} | {wall:.2f} | {per:.0f} | {acc_text} |", flush=True)
+                  f"{ranks} | {2 * steps} | {wall:.2f} | {per:.0f} | {marginal:.0f} | "
+                  f"{acc_text} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -58,6 +58,8 @@ def main():
     ap.add_argument("--options", default="options/n8.opts")
     ap.add_argument("--dt", type=float, default=1e-6, help="coarsest dt (the path's interval)")
     ap.add_argument("--levels", type=int, default=4, help="dt, dt/2, ... dt/2^(levels-1)")
+    ap.add_argument("--first-level", type=int, default=0,
+                    help="start at dt/2^first-level (the path stays that of --dt)")
     ap.add_argument("--realizations", type=int, default=40)
     ap.add_argument("--t-end", type=float, default=1e-3)
     ap.add_argument("--ranks", type=int, default=2)
@@ -66,7 +68,7 @@ def main():
     args = ap.parse_args()
     os.makedirs(ROOT / args.out, exist_ok=True)
     results = []
-    for level in range(args.levels):
+    for level in range(args.first_level, args.first_level + args.levels):
         dt = args.dt / 2 ** level
         results.append((dt,) + run(dt, args.dt, args, ROOT / args.out / f"dt{level}.h5"))
     t = results[0][1]
@@ -89,6 +91,19 @@ def main():
             diff = ""
         b, ci = exponent(t, R)
         print(f"| {dt:.4g} | {cells} | {diff} | {b:.3f} ± {ci:.3f} | {acc:.3f} | {wall:.0f} s |")
+    print("\nThe change of <R> on halving dt, realization by realization (same path), mean ± SE:\n")
+    print("| dt | " + " | ".join(f"at {t[i]:.3g}" for i in marks) + " |")
+    print("|" + "---|" * (len(marks) + 1))
+    for k in range(1, len(results)):
+        fine, coarse = results[k][2], results[k - 1][2]
+        cells = []
+        for i in marks:
+            d = fine[:, i] - coarse[:, i]
+            se = d.std(ddof=1) / np.sqrt(m)
+            ref = coarse[:, i].mean()
+            cells.append(f"{d.mean():+.4f} ± {se:.4f} ({100 * d.mean() / ref:+.1f} ± "
+                         f"{100 * se / ref:.1f}%)")
+        print(f"| {results[k - 1][0]:.4g} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -77,6 +77,7 @@ def test_metropolis_samples_the_exact_gibbs_measure(dim, n, N, dt, realizations,
                                  zip(out["quantile"], out["fraction_below"],
                                      out["fraction_below_reference"], out["fraction_below_z"])))
     np.testing.assert_allclose(mass, 1.0, atol=1e-12)
+    assert accepted > 0.3  # the chains move: agreement is not the exact start kept
     assert np.all(films > 0)
     assert np.abs(out["S_z"]).max() < 3
     assert np.abs(out["fraction_below_z"]).max() < 3

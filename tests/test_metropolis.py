@@ -8,7 +8,7 @@ from petsc4py import PETSc
 
 from conftest import ROOT, run_cli
 from tsblister.grid import H, P
-from tsblister.metropolis import FaceMetropolis, Lattice, Metropolis
+from tsblister.metropolis import Lattice, Metropolis
 from tsblister.model import flux_divergence, ito_drift
 from tsblister.noise import face_normals
 from tsblister.options import read_options
@@ -46,33 +46,71 @@ def test_drift_is_the_model_residual(petsc_options, dim, bc, spring):
     np.testing.assert_allclose(got[0], want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
 
 
-def test_face_coordinates_give_the_same_moves_and_densities():
-    """1D pinned: the face form (FaceMetropolis, the production form) and the nodal form
-    propose the same moves from the same random input, with the same log acceptance
-    ratios, on a rough film h in [0.3, 1.5] of 17 nodes, where both are well conditioned
-    (at 33 nodes the nodal form's ratios are already off by 6e-4, at 41 on an eps film by
-    1e-2, at 201 by 1e5: why the face form is the production form)."""
-    n, dt = 17, 2e-6
-    lattice = Lattice((n,), (2.0 / (n - 1),), periodic=False)
-    params = dict(N=3.0, ito_correction=True, mobility="entropy", vdw=0.0, spring=20.0,
+def dense_log_density(scheme, h, z):
+    """log q(h -> h + z) of the frozen linear proposal, up to a constant, from dense
+    matrices in node space: z ~ N(M^(-1) dt f, kT dt M^(-1) (2 A + dt A L A) M^(-T)) on the
+    plane of fixed mass, M = I + dt A L, A = G^T diag(m/dV) G, L the Hessian of E."""
+    lat, dt, kT = scheme.lat, scheme.dt, scheme.kT
+    G = lat.G.toarray()
+    m = scheme.m(h[lat.lo_free], h[lat.hi_free])
+    A = G.T @ np.diag(m / lat.dV) @ G
+    lap = lat.lap_free.toarray()
+    L = lat.dV * (lap.T @ lap + scheme.adhesion[1] * np.eye(lat.n))
+    M = np.eye(lat.n) + dt * A @ L
+    f = scheme.drift(h[None, :], m[None, :])[0]
+    mean = np.linalg.solve(M, dt * f)
+    cov = kT * dt * np.linalg.solve(M, np.linalg.solve(M, 2 * A + dt * A @ L @ A).T)
+    q, _ = np.linalg.qr(np.hstack([np.ones((lat.n, 1)), np.eye(lat.n)[:, :-1]]))
+    P = q[:, 1:]  # the plane of fixed mass
+    x, S = P.T @ (z - mean), P.T @ cov @ P
+    return -0.5 * x @ np.linalg.solve(S, x) - 0.5 * np.linalg.slogdet(S)[1]
+
+
+@pytest.mark.parametrize("dim, periodic, spring", [(1, False, 20.0), (1, True, 0.0),
+                                                   (2, False, 0.0), (2, True, 0.0)])
+def test_acceptance_ratio_is_the_dense_gaussian_one(dim, periodic, spring):
+    """The scheme's log acceptance ratio (face moves, Woodbury, banded or dense Cholesky,
+    the circulation kernel of G^T marginalized) equals the one from dense Gaussian densities
+    in node space, on rough films h in [0.3, 1.5]."""
+    n, dt = (9 if dim == 1 else 6), (2e-6 if dim == 1 else 2e-4)
+    lattice = Lattice((n,) * dim, (2.0 / (n - 1),) * dim, periodic=periodic)
+    params = dict(N=3.0, ito_correction=True, mobility="entropy", vdw=0.0, spring=spring,
                   spring_length=0.5, seed=4)
-    rng = np.random.default_rng(8)
-    h_fixed = np.array([1.0, 1.0])
-    h = rng.uniform(0.3, 1.5, (6, lattice.n))
-    ratios = []
-    for kind in (Metropolis, FaceMetropolis):
-        scheme = kind(lattice, params, h_fixed, dt)
+    h_fixed = np.ones((~lattice.free).sum())
+    scheme = Metropolis(lattice, params, h_fixed, dt)
+    h = np.random.default_rng(8).uniform(0.3, 1.5, (4, lattice.n))
+    lin = scheme.linearization(h)
+    xi, zeta, _ = scheme.inputs(np.arange(4), 5, 0, 0)
+    y, w = scheme.propose(h, lin, xi, zeta)
+    assert y.min() > 0 and np.abs(y - h).max() > 1e-3
+    new = scheme.linearization(y)
+    got = -(new["E"] - lin["E"]) / scheme.kT + scheme._log_density(new, -w) - \
+        scheme._log_density(lin, w)
+    want = [-(new["E"][k] - lin["E"][k]) / scheme.kT + dense_log_density(scheme, y[k], h[k] - y[k])
+            - dense_log_density(scheme, h[k], y[k] - h[k]) for k in range(4)]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-7)
+    assert np.abs(want).max() > 1e-2  # the test is not trivially 0 = 0
+
+
+def test_2d_member_does_not_depend_on_its_batch():
+    """2D pinned, 24^2 nodes (bandwidth 66: LAPACK's blocked banded Cholesky): three steps
+    of member 1 alone and in a batch of 3 are bit for bit the same."""
+    n = 24
+    lattice = Lattice((n, n), (2.0 / (n - 1),) * 2, periodic=False)
+    params = dict(N=1.0, ito_correction=True, mobility="entropy", vdw=0.0, spring=0.0,
+                  spring_length=0.5, seed=4)
+    scheme = Metropolis(lattice, params, np.ones((~lattice.free).sum()), 1e-6)
+    assert scheme.cholesky.kd > 64
+    h0 = np.ones(lattice.n)
+    runs = []
+    for members in (np.array([0, 1, 2]), np.array([1])):
+        h = np.tile(h0, (len(members), 1))
         lin = scheme.linearization(h)
-        xi, zeta, _ = scheme.inputs(np.arange(6), 5, 0, 0)
-        y, v = scheme.propose(h, lin, xi, zeta)
-        new = scheme.linearization(y)
-        ratios.append((y, -(new["E"] - lin["E"]) / scheme.kT + scheme._log_density(new, -v)
-                       - scheme._log_density(lin, v)))
-    (y_node, r_node), (y_face, r_face) = ratios
-    assert np.abs(y_node - h).max() > 1e-3
-    np.testing.assert_allclose(y_face, y_node, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(r_face, r_node, rtol=0, atol=1e-6)
-    assert np.abs(r_node).max() > 1e-3  # the test is not trivially 0 = 0
+        for step in range(3):
+            h, lin, accepted, _ = scheme.step(h, lin, *scheme.inputs(members, step, 0, 0))
+        runs.append(h[members == 1][0])
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert np.abs(runs[0] - h0).max() > 1e-4
 
 
 def test_brownian_tree_halves_sum_to_the_whole():

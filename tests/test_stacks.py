@@ -50,3 +50,24 @@ def test_default_2d_stack_follows_the_benchmark_unless_a_solver_is_given(ranks, 
     assert "type: gmres" in view and expected in view
     given = run_cli(*common, "-pc_type", "lu", "-ksp_type", "preonly").stdout
     assert "type: gmres" not in given and "type: lu" in given
+
+
+def test_a_second_simulation_does_not_inherit_the_first_ones_stack(petsc_options):
+    """The 2D default stack (GMRES, lagged LU) is put in the options database only while its
+    TS reads it: a 1D Simulation made afterwards in the same process gets the 1D default
+    (PREONLY + LU), and nothing of the 2D stack is left in the database."""
+    from petsc4py import PETSc
+
+    from tsblister.options import read_options
+    from tsblister.simulation import Simulation
+
+    petsc_options(da_grid_x=9, da_grid_y=9)
+    two = Simulation(PETSc.COMM_SELF, read_options({"blister_dim": "2", "blister_t_end": "1e-9",
+                                                    "blister_quiet": "1"}))
+    assert two.ts.getSNES().getKSP().getType() == "gmres"
+    two.run(progress=False)
+    assert not PETSc.Options().hasName("ksp_type")
+    assert not PETSc.Options().hasName("snes_lag_preconditioner")
+    one = Simulation(PETSc.COMM_SELF, read_options({"blister_dim": "1", "blister_quiet": "1"}))
+    ksp = one.ts.getSNES().getKSP()
+    assert ksp.getType() == "preonly" and ksp.getPC().getType() == "lu"

@@ -1,39 +1,48 @@
 """The Metropolis-adjusted stochastic step (-blister_noise_scheme metropolis, the default).
 
-The semi-discrete SDE of the noisy film, on the free nodes (all nodes when periodic, the
-interior when pinned) and on the plane of fixed mass,
+The semi-discrete SDE of the noisy film on the free nodes (all nodes when periodic, the
+interior when pinned),
 
-    dh = (-A(h) grad E(h) + kT div A(h)) dt + sqrt(2 kT) A(h)^(1/2) dW,   kT = N^2/2,
+    dh = (-A(h) grad E(h) + kT div A(h)) dt + sqrt(2 kT) G^T diag(m_f/dV)^(1/2) dW_f,
 
-with A = G^T diag(m_f) G / dV (G the face gradient, m_f the face mobility) and
-E = dV sum(psi^2/2 + e_adhesion(h)), psi = lap h, leaves exp(-E/kT) restricted to h > 0
-invariant. Each step here is a Metropolis-Hastings move whose stationary law is exactly that
-measure, at any dt (Bou-Rabee, Donev and Vanden-Eijnden 2014 take the same route with
-explicit proposals; ours is implicit, for the stiffness of lap^3):
+with A = G^T diag(m_f) G / dV (G the face gradient, m_f the face mobility, W_f one Brownian
+motion per face), kT = N^2/2 and E = dV sum(psi^2/2 + e_adhesion(h)), psi = lap h, leaves
+exp(-E/kT) restricted to h > 0 invariant. Each step here is a Metropolis-Hastings move whose
+stationary law is exactly that measure, at any dt (Bou-Rabee, Donev and Vanden-Eijnden
+2014 take the same route with explicit proposals; ours is linearly implicit, for the
+stiffness of lap^3):
 
-- proposal: the exact step of the linearization about the current state h with the mobility
-  frozen, dz/dt = f(h) - A(h) L z plus its noise, with L the Hessian of the quadratic part
-  of E. In the coordinates u = V^T L^(1/2) z, where L^(1/2) A L^(1/2) = V diag(lam) V^T,
-  every mode is an independent Ornstein-Uhlenbeck step:
-      u = (1 - e^(-lam dt))/lam * f_u + sqrt(kT (1 - e^(-2 lam dt))) * xi_u,
-  stiff modes (lam dt >> 1) are drawn afresh from their Gibbs variance, none is left
-  undamped (Crank-Nicolson's amplification tends to -1 there);
-- noise: xi_u = lam^(-1/2) V^T L^(1/2) G^T (sqrt(m_f) xi_f)/sqrt(dV) from the face normals
-  xi_f of the Brownian path (noise.face_normals), so for small dt the proposal is the face
-  noise N sqrt(dt/dV) div(sqrt(m_f) xi_f) of the other schemes, and the noise of a step is
-  one function of (seed, realization, interval, level);
-- acceptance: min(1, exp(-(E(y) - E(h))/kT) q(y -> h)/q(h -> y)) with q the Gaussian
-  proposal density (the reverse move uses the linearization at y). A proposal with a node
-  h <= 0 is rejected: positivity costs no truncation or fading of the noise, and the
-  rejections are counted per member.
+- the move is y = h + G^T w, w the mass carried across each face, so mass is conserved
+  exactly. With D = diag(m_f/dV) frozen at h and K = G L G^T (L the Hessian of the
+  quadratic part of E), w solves
 
-Mass is conserved exactly: the move lies in the range of G^T. Members of a batch are
-independent; every array carries the batch as its leading axis and the linear algebra
-(one symmetric eigendecomposition per member and step) is batched by numpy. The matrices
-are dense in the free nodes: 1D grids and small 2D grids.
+      (I + dt D K) w = dt phi + sqrt(2 kT dt D) xi + sqrt(kT) dt D Y^T zeta,
+
+  phi the face drift (G^T phi is the drift above), xi the face normals of the Brownian
+  path (noise.face_normals), zeta auxiliary normals and Y = S G^T with S^T S = L. The
+  noise covariance kT dt (2 D + dt D K D) is the one that makes the frozen linear step
+  leave the Gibbs Gaussian exactly invariant; every stiff mode is damped by 1/(1 + lam dt)
+  and redrawn from its Gibbs variance (Crank-Nicolson's amplification tends to -1 there);
+- acceptance is min(1, exp(-(E(y) - E(h))/kT) q_y(-w)/q_h(w)), q the Gaussian density of
+  w (the reverse move uses the linearization at y). The map (h, w) -> (h + G^T w, -w) is
+  an involution that keeps volume, so the move is exact on the extended space of (h, w)
+  whether or not G^T is one to one (2D, periodic); a proposal with a node h <= 0 is
+  rejected, so positivity costs no truncation or fading of the noise;
+- every matrix is I + dt C or 2 I + dt C with C = Y D Y^T (Woodbury and Sylvester take
+  the face matrices there), symmetric positive definite and bounded below by I whatever
+  the range of m (h^3, from the film to the blister), and log det D is a sum of logs.
+  S = sqrt(dV) lap (and sqrt(dV spring) I with springs) is sparse, so C is banded on a
+  pinned grid and is factored by LAPACK's banded Cholesky (O(nodes bandwidth^2)); a
+  periodic grid, where the wrap-around fills the band, takes dense Cholesky.
+
+Members of a batch are independent: every array carries the batch as its leading axis,
+and every operation acts on each member alone, so a member's numbers do not depend on the
+batch it shares.
 """
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import lapack
 
 from .jacobian import mobility_derivatives
 from .model import adhesion_pressure
@@ -50,26 +59,13 @@ def adhesion_energy(h, vdw, spring, spring_length):
     return e
 
 
-def _apply(V, x):
-    """V x for a batch of matrices and vectors."""
-    return (V @ x[..., None])[..., 0]
-
-
-def _logdet_spd(M):
-    """log det of a batch of symmetric positive definite matrices (Cholesky)."""
-    return 2.0 * np.sum(np.log(np.diagonal(np.linalg.cholesky(M), axis1=1, axis2=2)), axis=-1)
-
-
-def _rows(x, M):
-    """x M for a batch of rows x: one vector-matrix product per member, so that a member's
-    numbers do not depend on how many others share its batch (a single (members x k) product
-    takes other BLAS paths, and rounding, for other row counts; a rounding difference can
-    flip a Metropolis decision)."""
-    return (x[:, None, :] @ M)[:, 0, :]
+def _mul(M, x):
+    """M x for a sparse M and a batch of vectors x (members, columns of M)."""
+    return (M @ x.T).T
 
 
 class Lattice:
-    """Nodes, faces and the compact Laplacian of the whole grid, as dense numpy matrices.
+    """Nodes, faces and the compact Laplacian of the whole grid, as sparse matrices.
 
     Nodes are numbered in natural order (x fastest). A face joins a node to its east (x)
     or north (y) neighbour; with the pinned boundary only faces between two free nodes
@@ -92,9 +88,8 @@ class Lattice:
         self.shape, self.free = shape, free.ravel()
         index = np.full(nodes.size, -1)
         index[self.free] = np.arange(self.free.sum())
-        n = int(self.free.sum())
-        lo, hi, comp, dx = [], [], [], []
-        lap = np.zeros((nodes.size, nodes.size))
+        self.n = n = int(self.free.sum())
+        lo, hi, comp, dx, rows, cols, vals = [], [], [], [], [], [], []
         for axis in range(self.dim):  # numpy axis: 0 is y in 2D
             h = self.spacing[self.dim - 1 - axis]
             up = np.roll(nodes, -1, axis=axis)
@@ -104,29 +99,134 @@ class Lattice:
                 idx[axis] = -1
                 ok[tuple(idx)] = False
             a, b = nodes[ok], up[ok]
-            np.add.at(lap, (a, b), 1.0 / h ** 2)
-            np.add.at(lap, (b, a), 1.0 / h ** 2)
+            rows += [a, b]
+            cols += [b, a]
+            vals.append(np.full(2 * a.size, 1.0 / h ** 2))
             keep = self.free[a] & self.free[b]
             lo.append(a[keep])
             hi.append(b[keep])
             comp.append(np.full(keep.sum(), 0 if axis == self.dim - 1 else 1))
             dx.append(np.full(keep.sum(), h))
-        lap[np.diag_indices(nodes.size)] = -sum(2.0 / h ** 2 for h in self.spacing)
+        rows.append(nodes.ravel())
+        cols.append(nodes.ravel())
+        vals.append(np.full(nodes.size, -sum(2.0 / h ** 2 for h in self.spacing)))
+        lap = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                            shape=(nodes.size, nodes.size))
         self.lo, self.hi = np.concatenate(lo), np.concatenate(hi)
         self.component, self.dx = np.concatenate(comp), np.concatenate(dx)
-        self.n = n
-        self.lap_free = lap[np.ix_(self.free, self.free)]
-        self.lap_fixed = lap[np.ix_(self.free, ~self.free)]
-        G = np.zeros((self.lo.size, n))
-        f = np.arange(self.lo.size)
-        G[f, index[self.lo]] = -1.0 / self.dx
-        G[f, index[self.hi]] = 1.0 / self.dx
-        self.G = G
+        self.lap_free = lap[self.free][:, self.free].tocsr()
+        self.lap_fixed = lap[self.free][:, ~self.free].tocsr()
         self.lo_free, self.hi_free = index[self.lo], index[self.hi]
+        faces = np.arange(self.lo.size)
+        self.G = sp.csr_matrix((np.concatenate([-1.0 / self.dx, 1.0 / self.dx]),
+                                (np.concatenate([faces, faces]),
+                                 np.concatenate([self.lo_free, self.hi_free]))),
+                               shape=(self.lo.size, n))
+        self.GT = self.G.T.tocsr()
+        self.R = self._circulations(nodes)
+
+    def _circulations(self, nodes):
+        """A basis R (faces x k) of the kernel of G^T, the face moves that move no mass:
+        the circulation around each cell of four faces (one cell less when periodic, where
+        they sum to zero) and, when periodic, a uniform flow along each axis. None when the
+        kernel is empty (1D pinned)."""
+        F, columns = self.lo.size, []
+        face_of = np.full((self.dim, nodes.size), -1)  # face from a lower node, per axis
+        face_of[self.component, self.lo] = np.arange(F)
+        if self.dim == 2:
+            east, north = (np.roll(nodes, -1, axis=a).ravel() for a in (1, 0))
+            k = nodes.ravel()  # cell of lower-left node k: +x(k) +y(east) -x(north) -y(k)
+            faces = np.stack([face_of[0, k], face_of[1, east[k]], face_of[0, north[k]],
+                              face_of[1, k]])
+            faces = faces[:, np.all(faces >= 0, axis=0)]
+            if self.periodic:
+                faces = faces[:, 1:]
+            cells = np.broadcast_to(np.arange(faces.shape[1]), faces.shape)
+            signs = np.broadcast_to(np.array([[1.0], [1.0], [-1.0], [-1.0]]), faces.shape)
+            columns.append(sp.csr_matrix((signs.ravel(), (faces.ravel(), cells.ravel())),
+                                         shape=(F, faces.shape[1])))
+        if self.periodic:
+            columns.append(sp.csr_matrix(np.eye(self.dim)[self.component]))
+        if not columns:
+            return None
+        return (sp.diags(self.dx) @ sp.hstack(columns)).tocsr()  # G^T R = 0
+
+
+class BandedCholesky:
+    """Cholesky factors of shift I + dt Y D Y^T for a batch of face weights D, in LAPACK's
+    lower band storage (dpbtrf/dpbtrs), members stacked along the band.
+
+    Factors are held as (members, block, kd + 1) arrays, whose memory is the Fortran band
+    array of the stacked members, so LAPACK works in place. Each member's block is padded
+    with identity rows to a multiple of 32 columns: a member meets the same operations (and
+    the same LAPACK blocking) wherever it sits in the stack, so its factors do not depend
+    on the batch.
+    """
+
+    def __init__(self, Y):
+        rows = Y.shape[0]
+        i, j = sp.tril(abs(Y) @ abs(Y).T).nonzero()
+        self.kd = kd = int(np.max(i - j))
+        self.rows, self.block = rows, -(-(rows + kd) // 32) * 32
+        parts = []
+        for k in range(kd + 1):  # band row k: C[j + k, j] = sum_f Y[j + k, f] Y[j, f] d_f
+            parts += [Y[k:].multiply(Y[:rows - k]).tocsr(), sp.csr_matrix((k, Y.shape[1]))]
+        order = np.arange((kd + 1) * rows).reshape(kd + 1, rows).T.ravel()
+        self.map = sp.vstack(parts).tocsr()[order]  # row j (kd + 1) + k: C[j + k, j]
+        self.chunk = max(1, 2048 // self.block)
+
+    def _bands(self, a, s):
+        """The Fortran band array (kd + 1, stacked columns) of members s: s + chunk of a."""
+        return a[s:s + self.chunk].reshape(-1, self.kd + 1).T
+
+    def factor(self, d, shift, dt):
+        """(factors, log det per member)."""
+        members, kd, rows = d.shape[0], self.kd, self.rows
+        ab = np.empty((members, self.block, kd + 1))
+        ab[:, :rows] = dt * _mul(self.map, d).reshape(members, rows, kd + 1)
+        ab[:, :rows, 0] += shift
+        ab[:, rows:] = 0.0
+        ab[:, rows:, 0] = 1.0
+        for s in range(0, members, self.chunk):
+            band = self._bands(ab, s)
+            c, info = lapack.dpbtrf(band, lower=1, overwrite_ab=1)
+            if info != 0:
+                raise FloatingPointError(f"banded Cholesky failed (info {info})")
+            if not np.shares_memory(c, ab):
+                band[...] = c
+        return ab, 2.0 * np.sum(np.log(ab[:, :rows, 0]), axis=-1)
+
+    def solve(self, factors, b):
+        """x with (shift I + dt C) x = b for each member's factors."""
+        out = np.zeros((b.shape[0], self.block))
+        out[:, :self.rows] = b
+        for s in range(0, b.shape[0], self.chunk):
+            x, info = lapack.dpbtrs(self._bands(factors, s), out[s:s + self.chunk].ravel(),
+                                    lower=1, overwrite_b=1)
+            out[s:s + self.chunk] = x.reshape(-1, self.block)
+        return out[:, :self.rows]
+
+
+class DenseCholesky:
+    """The same for a periodic grid: dense matrices, one member at a time."""
+
+    def __init__(self, Y):
+        self.Y = Y.toarray()
+
+    def factor(self, d, shift, dt):
+        M = np.array([shift * np.eye(self.Y.shape[0]) + dt * (self.Y * row) @ self.Y.T
+                      for row in d])
+        logdet = 2.0 * np.sum(np.log(np.diagonal(np.linalg.cholesky(M), axis1=1, axis2=2)),
+                              axis=-1)
+        return np.linalg.inv(M), logdet
+
+    def solve(self, factors, b):
+        return (factors @ b[..., None])[..., 0]
 
 
 class Metropolis:
-    """The Metropolis step of a batch of members on a `Lattice` (arrays: (members, nodes))."""
+    """The Metropolis step of a batch of members on a `Lattice` (arrays: (members, nodes)
+    for heights, (members, faces) for face quantities)."""
 
     def __init__(self, lattice, params, h_fixed, dt):
         self.lat = lat = lattice
@@ -137,21 +237,23 @@ class Metropolis:
         self.adhesion = (params["vdw"], params["spring"], params["spring_length"])
         self.seed = params["seed"]
         self.bvec = lat.lap_fixed @ h_fixed  # lap h on free nodes: lap_free h + bvec
-        # The plane of fixed mass: an orthonormal basis P orthogonal to the constants.
-        ones = np.ones((lat.n, 1))
-        q, _ = np.linalg.qr(np.hstack([ones, np.eye(lat.n)[:, :-1]]))
-        P = q[:, 1:]
-        hessian = lat.dV * lat.lap_free.T @ lat.lap_free
-        if params["spring"]:
-            hessian = hessian + lat.dV * params["spring"] * np.eye(lat.n)
-        w, v = np.linalg.eigh(P.T @ hessian @ P)
-        self.W = (v * np.sqrt(w)) @ v.T @ P.T  # L^(1/2) P^T: free nodes -> weighted plane
-        self.W_inv = P @ (v / np.sqrt(w)) @ v.T  # its inverse on the plane
-        self.Y = self.W @ lat.G.T  # (plane, faces)
+        S = np.sqrt(lat.dV) * lat.lap_free  # S^T S = L, the Hessian of the quadratic E
+        if params["spring"]:  # rows of lap and of the springs interleaved: a narrow band
+            S = sp.vstack([S, np.sqrt(lat.dV * params["spring"]) * sp.eye(lat.n)]).tocsr()
+            S = S[np.arange(2 * lat.n).reshape(2, -1).T.ravel()]
+        self.Y = (S @ lat.G.T).tocsr()
+        self.YT = self.Y.T.tocsr()
+        kind = DenseCholesky if lat.periodic else BandedCholesky
+        self.cholesky = kind(self.Y)
+        self.circulation, self.RT = None, None
+        if lat.R is not None:
+            self.RT = lat.R.T.tocsr()
+            self.circulation = kind(self.RT)
+        self._path = {}  # the Brownian bridge's shared ancestors (noise.face_normals)
 
     # ----- the model on the free nodes -----
     def energy(self, h):
-        psi = _rows(h, self.lat.lap_free.T) + self.bvec
+        psi = _mul(self.lat.lap_free, h) + self.bvec
         e = 0.5 * np.sum(psi * psi, axis=-1)
         if any(self.adhesion[:2]):
             e = e + np.sum(adhesion_energy(h, *self.adhesion), axis=-1)
@@ -159,8 +261,8 @@ class Metropolis:
 
     def energy_gradient(self, h):
         """dE/dh = dV p (p = lap psi + p_adhesion, psi = 0 on the pinned boundary)."""
-        psi = _rows(h, self.lat.lap_free.T) + self.bvec
-        p = _rows(psi, self.lat.lap_free)  # lap is symmetric on the free nodes
+        lap = self.lat.lap_free  # symmetric on the free nodes
+        p = _mul(lap, _mul(lap, h) + self.bvec)
         if any(self.adhesion[:2]):
             p = p + adhesion_pressure(h, *self.adhesion)
         return self.lat.dV * p
@@ -169,140 +271,82 @@ class Metropolis:
         """phi with drift = G^T phi: the face fluxes of -A grad E + kT div A for face
         mobilities m."""
         lat = self.lat
-        a, b = h[:, lat.lo_free], h[:, lat.hi_free]
-        q = m * _rows(self.energy_gradient(h), lat.G.T)
+        q = m * _mul(lat.G, self.energy_gradient(h))
         if self.ito:
+            a, b = h[:, lat.lo_free], h[:, lat.hi_free]
             q = q - self.kT * (self.m_b(a, b) - self.m_a(a, b)) / lat.dx
         return -q / lat.dV
 
     def drift(self, h, m):
         """-A grad E + kT div A on the free nodes, for face mobilities m."""
-        return _rows(self.face_drift(h, m), self.lat.G)
+        return _mul(self.lat.GT, self.face_drift(h, m))
 
     def linearization(self, h):
-        """What a move from h needs: the face mobility m, C = L^(1/2) A L^(1/2) = B B^T
-        with B = L^(1/2) G^T diag(m/dV)^(1/2), the inverses of C, I + dt C and 2 I + dt C,
-        the log determinant of the proposal's covariance, the drift in weighted coordinates
-        and the energy.
-
-        C spans the range of m (h^3 from the film to the blister) times that of lap^3: its
-        own Cholesky factor fails in double precision on an eps film, the triangular factor
-        R of B^T = Q R (condition number its square root) does not: C^(-1) = R^(-1) R^(-T).
-        """
+        """What a move from h needs: face mobilities m, weights d = m/dV, the factors of
+        I + dt C and 2 I + dt C, the face drift, the energy and the log determinant of the
+        proposal's covariance (up to a constant)."""
         lat, dt = self.lat, self.dt
         m = self.m(h[:, lat.lo_free], h[:, lat.hi_free])
-        B = self.Y * np.sqrt(m / lat.dV)[:, None, :]
-        R = np.linalg.qr(np.swapaxes(B, 1, 2), mode="r")
-        R_inv = np.linalg.inv(R)
-        C = B @ np.swapaxes(B, 1, 2)
-        eye = np.eye(C.shape[-1])
-        one, two = eye + dt * C, 2.0 * eye + dt * C
-        logdet = 2.0 * np.sum(np.log(np.abs(np.diagonal(R, axis1=1, axis2=2))), axis=-1)
-        logdet = logdet + _logdet_spd(two) - 2.0 * _logdet_spd(one)
-        return {"m": m, "C": C, "one_inv": np.linalg.inv(one),
-                "gram": R_inv @ np.swapaxes(R_inv, 1, 2) @ np.linalg.inv(two),
-                "f": _rows(self.drift(h, m), self.W.T), "E": self.energy(h), "logdet": logdet}
+        d = m / lat.dV
+        one, logdet_one = self.cholesky.factor(d, 1.0, dt)
+        two, logdet_two = self.cholesky.factor(d, 2.0, dt)
+        logdet = np.sum(np.log(d), axis=-1) + logdet_two - 2.0 * logdet_one
+        lin = {"m": m, "d": d, "one": one, "two": two, "f": self.face_drift(h, m),
+               "E": self.energy(h)}
+        if self.circulation is not None:
+            lin["circulation"], logdet_circ = self.circulation.factor(1.0 / d, 0.0, 1.0)
+            logdet = logdet + logdet_circ
+        lin["logdet"] = logdet
+        return lin
 
-    def _log_density(self, lin, v):
-        """log q of the weighted move v from the state of `lin`, up to a constant:
-        v = (I + dt C)^(-1) (dt f + noise), noise ~ N(0, kT dt C (2 I + dt C))."""
-        dt = self.dt
-        r = v + dt * _apply(lin["C"], v) - dt * lin["f"]
-        return -0.5 * np.sum(r * _apply(lin["gram"], r), axis=-1) / (self.kT * dt) - \
-            0.5 * lin["logdet"]
+    def _log_density(self, lin, w):
+        """log q of the face move w from the state of `lin`, up to a constant: the
+        residual r = (I + dt D K) w - dt phi is the noise, of covariance
+        kT dt D^(1/2) (2 I + dt U^T U) D^(1/2), U = Y D^(1/2), and
+        (2 I + dt U^T U)^(-1) = (I - dt U^T (2 I + dt C)^(-1) U)/2."""
+        dt, d = self.dt, lin["d"]
+        r = w + dt * d * _mul(self.YT, _mul(self.Y, w)) - dt * lin["f"]
+        u = _mul(self.Y, r)
+        quad = 0.5 * (np.sum(r * r / d, axis=-1) -
+                      dt * np.sum(u * self.cholesky.solve(lin["two"], u), axis=-1))
+        if self.circulation is not None:  # marginal over the moves w + R c of the same y
+            b = _mul(self.RT, r / d)
+            quad = quad - 0.5 * np.sum(b * self.circulation.solve(lin["circulation"], b), axis=-1)
+        return -0.5 * quad / (self.kT * dt) - 0.5 * lin["logdet"]
 
     def propose(self, h, lin, xi, zeta):
-        """The proposal y from h for face normals xi (members, faces) and plane normals
-        zeta (members, nodes - 1); also its weighted move v = L^(1/2) (y - h).
-
-        The noise sqrt(2 kT dt) L^(1/2) G^T sqrt(m/dV) xi + sqrt(kT) dt C zeta has the
-        covariance kT dt (2 C + dt C^2) that makes the frozen linear step leave the Gibbs
-        Gaussian exactly invariant; the second term is O(dt), the first the face noise.
-        """
-        dt, C = self.dt, lin["C"]
-        noise = np.sqrt(2.0 * self.kT * dt) * _rows(np.sqrt(lin["m"] / self.lat.dV) * xi, self.Y.T)
-        noise = noise + np.sqrt(self.kT) * dt * _apply(C, zeta)
-        v = _apply(lin["one_inv"], dt * lin["f"] + noise)
-        return h + _rows(v, self.W_inv.T), v
+        """The proposal y from h for face normals xi (members, faces) and auxiliary normals
+        zeta (members, rows of Y); also its face move w. (I + dt D K)^(-1) b is
+        b - dt D Y^T (I + dt C)^(-1) Y b."""
+        dt, d = self.dt, lin["d"]
+        b = dt * lin["f"] + np.sqrt(2.0 * self.kT * dt * d) * xi
+        b = b + np.sqrt(self.kT) * dt * d * _mul(self.YT, zeta)
+        w = b - dt * d * _mul(self.YT, self.cholesky.solve(lin["one"], _mul(self.Y, b)))
+        return h + _mul(self.lat.GT, w), w
 
     def step(self, h, lin, xi, zeta, uniform):
         """One Metropolis step of every member: (new h, its linearization, accepted mask,
         positive-proposal mask)."""
-        y, v = self.propose(h, lin, xi, zeta)
+        y, w = self.propose(h, lin, xi, zeta)
         positive = np.all(y > 0.0, axis=-1)
         trial = np.where(positive[:, None], y, h)
         new = self.linearization(trial)
         with np.errstate(over="ignore", invalid="ignore"):
-            log_alpha = (-(new["E"] - lin["E"]) / self.kT + self._log_density(new, -v)
-                         - self._log_density(lin, v))
+            log_alpha = (-(new["E"] - lin["E"]) / self.kT + self._log_density(new, -w)
+                         - self._log_density(lin, w))
         accept = positive & (np.log(uniform) < log_alpha)
-        h = np.where(accept[:, None], y, h)
-        kept = {}
-        for key, value in lin.items():
-            mask = accept.reshape((-1,) + (1,) * (value.ndim - 1))
-            kept[key] = np.where(mask, new[key], value)
-        return h, kept, accept, positive
+        for value, old in zip(new.values(), lin.values()):
+            value[~accept] = old[~accept]
+        return np.where(accept[:, None], y, h), new, accept, positive
 
     # ----- the random input of a step -----
     def inputs(self, realizations, interval, level, position):
-        """Face normals of the Brownian path, plane normals and the acceptance uniform of
-        sub-interval `position` of level `level` of noise interval `interval`, per member."""
+        """Face normals of the Brownian path, auxiliary normals and the acceptance uniform
+        of sub-interval `position` of level `level` of noise interval `interval`, per
+        member."""
         lat = self.lat
         xi = face_normals(self.seed, realizations, interval, level, position, lat.lo,
-                          lat.component)
+                          lat.component, self._path)
         zeta = auxiliary_normals(self.seed, realizations, interval, level, position,
-                                 lat.n - 1)
+                                 self.Y.shape[0])
         return xi, zeta, uniforms(self.seed, realizations, interval, level, position)
-
-
-class FaceMetropolis(Metropolis):
-    """The same Metropolis step in face coordinates, where G^T is one to one (1D, pinned).
-
-    A move is y = h + G^T w with w the mass moved across each face. In w the proposal is
-    (I + dt D K) w = dt phi + noise, D = diag(m_f/dV), K = G L G^T = Y^T Y, phi the face
-    drift (f = G^T phi), with the noise of the node form mapped to faces; symmetrized,
-    every matrix is I + dt D^(1/2) K D^(1/2) or 2 I + dt D^(1/2) K D^(1/2), whose Cholesky
-    factors are stable whatever the range of m, and log det C = sum log m + const. The
-    proposals and densities are those of `Metropolis` (tests/test_metropolis.py checks the
-    two against each other), at fewer and better-conditioned factorizations.
-    """
-
-    def __init__(self, lattice, params, h_fixed, dt):
-        super().__init__(lattice, params, h_fixed, dt)
-        if lattice.G.shape[0] != lattice.n - 1:
-            raise ValueError("face coordinates need a one-to-one G^T (1D, pinned)")
-        self.K = self.Y.T @ self.Y
-
-    def linearization(self, h):
-        lat, dt = self.lat, self.dt
-        m = self.m(h[:, lat.lo_free], h[:, lat.hi_free])
-        d = m / lat.dV
-        root = np.sqrt(d)
-        Chat = root[:, :, None] * self.K * root[:, None, :]
-        eye = np.eye(Chat.shape[-1])
-        one, two = eye + dt * Chat, 2.0 * eye + dt * Chat
-        logdet = np.sum(np.log(d), axis=-1)
-        logdet = logdet + _logdet_spd(two) - 2.0 * _logdet_spd(one)
-        return {"m": m, "d": d, "one_inv": np.linalg.inv(one), "two_inv": np.linalg.inv(two),
-                "f": self.face_drift(h, m), "E": self.energy(h), "logdet": logdet}
-
-    def _log_density(self, lin, w):
-        dt, d = self.dt, lin["d"]
-        r = w + dt * d * _rows(w, self.K) - dt * lin["f"]
-        s = r / np.sqrt(d)
-        return -0.5 * np.sum(s * _apply(lin["two_inv"], s), axis=-1) / (self.kT * dt) - \
-            0.5 * lin["logdet"]
-
-    def propose(self, h, lin, xi, zeta):
-        dt, d = self.dt, lin["d"]
-        rhs = dt * lin["f"] + np.sqrt(2.0 * self.kT * dt * d) * xi
-        rhs = rhs + np.sqrt(self.kT) * dt * d * _rows(zeta, self.Y)
-        root = np.sqrt(d)
-        w = root * _apply(lin["one_inv"], rhs / root)
-        return h + _rows(w, self.lat.G), w
-
-
-def make_scheme(lattice, params, h_fixed, dt):
-    """The Metropolis step in face coordinates where they exist (1D pinned), else nodal."""
-    kind = FaceMetropolis if lattice.dim == 1 and not lattice.periodic else Metropolis
-    return kind(lattice, params, h_fixed, dt)

@@ -67,7 +67,7 @@ def stream_key(interval, level=0, position=0):
     return (interval + 1) | (((level << 24) | position) << 32)
 
 
-def face_normals(seed, realizations, interval, level, position, lower, component):
+def face_normals(seed, realizations, interval, level, position, lower, component, path=None):
     """Standard normals of the Brownian path on each face for each member: the increment
     over sub-interval `position` of level `level` of interval `interval`, over sqrt of its
     length.
@@ -77,19 +77,30 @@ def face_normals(seed, realizations, interval, level, position, lower, component
     (interval, level + 1, its position), so the path is one function of (seed,
     realization, time) at any level, and a step of dt is the sum of its two dt/2 halves.
     A face takes normal `component` (0: x, 1: y) of the counter of its lower node.
+    `path`, a dict kept by the caller, holds the last increment of every level, which the
+    following sub-intervals share (2 draws a step on average instead of level + 1).
     """
     members = np.asarray(realizations)[:, None]
+    path = {} if path is None else path
+    who = (seed, members.tobytes(), lower.tobytes(), interval)
 
     def draw(lev, pos):
         z = standard_normals(seed, members, stream_key(interval, lev, pos), lower[None, :])
         return np.where(component[None, :] == 0, z[0], z[1])
 
-    increment = draw(0, 0)
-    for lev in range(level):
-        parent = position >> (level - lev)
-        sign = 1.0 - 2.0 * ((position >> (level - lev - 1)) & 1)
-        increment = 0.5 * increment + sign * 0.5 * 2.0 ** (-lev / 2) * draw(lev + 1, parent)
-    return increment * 2.0 ** (level / 2)
+    def increment(lev, pos):  # over sub-interval pos of level lev, in units of sqrt(1)
+        key = who + (pos,)
+        if path.get(lev, (None,))[0] != key:
+            if lev == 0:
+                value = draw(0, 0)
+            else:
+                sign = 1.0 - 2.0 * (pos & 1)
+                value = 0.5 * increment(lev - 1, pos >> 1) + \
+                    sign * 0.5 * 2.0 ** (-(lev - 1) / 2) * draw(lev, pos >> 1)
+            path[lev] = (key, value)
+        return path[lev][1]
+
+    return increment(level, position) * 2.0 ** (level / 2)
 
 
 def auxiliary_normals(seed, realizations, interval, level, position, count):

@@ -43,7 +43,7 @@ class Simulation:
         self.grid = Grid(comm, params["dim"], params["L"], params["bc"],
                          default_nodes=201 if params["dim"] == 1 else 81)
         self.problem = Blister(self.grid, params)
-        self.ts = make_ts(self.problem, params)
+        self.ts, self.solver_defaults = make_ts(self.problem, params)
         self.diagnostics = Diagnostics(self.grid, params["eps"])
         self.noise, self.pre_step, self.post_noise = (None, None, None)
         if params["N"] > 0:
@@ -100,6 +100,7 @@ class Simulation:
         stop_at = p["stop_at"]
 
         def post_step(ts):
+            self.solver_defaults.clear()  # read by now, by this TS alone
             if self.post_noise is not None:
                 self.post_noise(ts)
             t = ts.getTime()
@@ -133,6 +134,8 @@ class Simulation:
             if isinstance(cause, (Interrupted, KeyboardInterrupt)):
                 raise cause from None
             raise
+        finally:
+            self.solver_defaults.clear()
         reason = ts.getConvergedReason()
         if reason < 0 or not tracker.done:
             raise RunStopped(f"realization {realization} stopped at t={ts.getTime():.6e} after "

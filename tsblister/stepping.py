@@ -35,8 +35,33 @@ from .options import InputError
 ONE_STEP = (PETSc.TS.Type.THETA, PETSc.TS.Type.BEULER, PETSc.TS.Type.CN)
 
 
+class SolverDefaults:
+    """The default solver options of one TS. They go into the options database only while
+    that TS reads them: its setFromOptions, and the set-up of its first step for the two that
+    PETSc reads late (-sub_pc_type of PCASM, -snes_fd_color_use_mat); `clear` then takes
+    them out, so the next TS of the process starts from the user's options alone. A key the
+    user gave is never touched."""
+
+    def __init__(self):
+        self.keys = []
+
+    def set(self, key, value):
+        opts = PETSc.Options()
+        if not opts.hasName(key):
+            opts.setValue(key, value)
+            self.keys.append(key)
+
+    def clear(self):
+        opts = PETSc.Options()
+        for key in self.keys:
+            opts.delValue(key)
+        self.keys = []
+
+
 def make_ts(problem, params):
+    """(ts, its SolverDefaults: clear them after the first step)."""
     da = problem.grid.da
+    defaults = SolverDefaults()
     ts = PETSc.TS().create(comm=da.comm)
     ts.setDM(da)
     ts.setProblemType(PETSc.TS.ProblemType.NONLINEAR)
@@ -44,7 +69,7 @@ def make_ts(problem, params):
     ts.setType(PETSc.TS.Type.THETA if noisy else PETSc.TS.Type.BDF)
     if noisy:
         ts.setTheta(0.5)
-        fixed_step_for_noise()
+        fixed_step_for_noise(defaults)
         if params["noise_dt"] and abs(params["noise_dt"] - params["dt"]) > 1e-12 * params["dt"]:
             raise InputError(f"-blister_noise_dt {params['noise_dt']:g}: the TS noise schemes "
                              "draw one increment per -blister_dt; Brownian-bridge levels need "
@@ -64,16 +89,14 @@ def make_ts(problem, params):
     # stol must be 0: NEWTONLS declares "CONVERGED_SNORM_RELATIVE" whenever the line search
     # fails (e.g. a NaN residual from h <= 0) and |dU| < stol |U|, and |U| is dominated by p.
     snes.setTolerances(stol=0.0)
-    default_linear_solver(snes.getKSP(), problem.grid)
+    default_linear_solver(snes.getKSP(), problem.grid, defaults)
     if params["jacobian"] == "analytic":
         from .jacobian import set_analytic_jacobian
         set_analytic_jacobian(ts, problem)  # no coloring
     elif problem.grid.periodic:
         # The coloring of periodic DMDAs is only right for some node counts; coloring
         # through the assembled matrix structure is right for all.
-        opts = PETSc.Options()
-        if not opts.hasName("snes_fd_color_use_mat"):
-            opts.setValue("snes_fd_color_use_mat", "1")
+        defaults.set("snes_fd_color_use_mat", "1")
     ts.setFromOptions()
     if noisy and ts.getType() in ONE_STEP and not PETSc.Options().hasName("ts_theta_endpoint"):
         # With noise, solve for the end point of a theta step, so that the accepted state is
@@ -84,7 +107,7 @@ def make_ts(problem, params):
     if noisy:
         check_one_step(ts)
     restrict_tolerances_to_h(ts, da)
-    return ts
+    return ts, defaults
 
 
 # The stacks docs/performance.md found fastest (used unless -ksp_type or -pc_type is given):
@@ -100,30 +123,29 @@ ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-8", "ksp_max_it": "200", "pc_type": 
        "pc_asm_overlap": "3", "sub_pc_type": "lu"}
 
 
-def default_linear_solver(ksp, grid):
-    """Put the default stack of the grid's dimension and rank count in the options database
-    (where the options of the run and `-options_left` see it); a given -ksp_type or -pc_type
-    replaces the whole default."""
+def default_linear_solver(ksp, grid, defaults):
+    """The default stack of the grid's dimension and rank count (2D: through `defaults`,
+    since petsc4py cannot set the lag and sub-solver options on the objects); a given
+    -ksp_type or -pc_type replaces the whole default."""
     opts = PETSc.Options()
     if opts.hasName("ksp_type") or opts.hasName("pc_type"):
         return
     parallel = grid.da.comm.getSize() > 1
     if grid.dim == 2:
         for key, value in (ASM if parallel else LAGGED_LU).items():
-            if not opts.hasName(key):
-                opts.setValue(key, value)
+            defaults.set(key, value)
         return
     ksp.setType(PETSc.KSP.Type.PREONLY)
     ksp.getPC().setType(PETSc.PC.Type.REDUNDANT if parallel else PETSc.PC.Type.LU)
 
 
-def fixed_step_for_noise():
+def fixed_step_for_noise(defaults):
     """Noise needs the fixed step -blister_dt: -ts_adapt_type none (petsc4py has no TSAdapt)."""
     opts = PETSc.Options()
     if opts.hasName("ts_adapt_type") and opts.getString("ts_adapt_type") != "none":
         raise InputError(f"-ts_adapt_type {opts.getString('ts_adapt_type')}: noise "
                          "(-blister_N > 0) needs the fixed step -blister_dt (-ts_adapt_type none)")
-    opts.setValue("ts_adapt_type", "none")
+    defaults.set("ts_adapt_type", "none")
 
 
 def check_one_step(ts):

@@ -5,7 +5,8 @@
 # The run checkpoints every CHECKPOINT_SECONDS; when Slurm's time limit comes, Slurm sends
 # SIGTERM (--signal asks for it 5 minutes early), tsblister writes a final checkpoint and
 # exits with status 3, and the job requeues itself. A requeued job finds the checkpoint and
-# continues from it, appending to the same output file.
+# continues from it, appending to the same output file. Only 3 (stopped by a signal) is
+# requeued: 4 (the run cannot go on) and 2 (bad input) would fail again.
 #SBATCH --job-name=tsblister
 #SBATCH --nodes=1
 #SBATCH --ntasks=2

@@ -20,6 +20,10 @@ SHORT = ["-da_grid_x", 41, "-blister_t_end", 1e-5, "-blister_nsave", 4, "-bliste
     (["-blister_eps", "abc"], "-blister_eps: expected a number, got 'abc'"),
     (["-blister_mobility", "harmonic"], "-blister_mobility: expected one of"),
     (["-options_file", "no/such.opts"], "-options_file: cannot read 'no/such.opts'"),
+    (["-ts_max_time", "1e-7", "-blister_t_end", "1e-6"], "-ts_max_time 1e-7 and -blister_t_end"),
+    (["-blister_dim", "2", "-da_grid_x", "11", "-da_grid_y", "11", "-blister_t_end", "1e-9",
+      "-options_file", ROOT / "options/stack_mg.opts"],
+     "-pc_mg_levels 4: 11 nodes per side do not halve 3 times"),
 ])
 def test_bad_input_one_line_no_file(tmp_path, args, needle):
     out = tmp_path / "out.h5"
@@ -88,3 +92,27 @@ def test_output_file_layout_2d(tmp_path):
         h0 = f["snapshots/h"][0]
         x, y = f["grid/x"][:], f["grid/y"][:]
         np.testing.assert_allclose(h0, 0.01 + 1 - np.tanh(50 * (x[None, :] ** 2 + y[:, None] ** 2)))
+
+
+def test_exit_statuses_say_what_happened(tmp_path):
+    """0 finished; 4 the run cannot go on (here: -ts_max_steps ends it before t_end), with
+    one line and the output kept; -help documents the statuses."""
+    out = tmp_path / "out.h5"
+    r = run_cli(*SHORT, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    r = run_cli(*SHORT, "-ts_max_steps", 3, "-blister_output", out)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 4 and len(lines) == 1 and "cannot go on" in lines[0], r.stderr
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"].startswith("stopped")
+    help_text = run_cli("-help").stdout
+    assert "3 stopped by a signal (resumable" in help_text and "4 the run cannot go on" in help_text
+
+
+def test_ts_max_time_is_the_final_time(tmp_path):
+    out = tmp_path / "out.h5"
+    r = run_cli("-da_grid_x", 41, "-blister_nsave", 4, "-blister_quiet", "-ts_max_time", 2e-6,
+                "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        assert f["diagnostics/t"][-1] == pytest.approx(2e-6) and f.attrs["status"] == "finished"

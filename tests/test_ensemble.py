@@ -75,6 +75,7 @@ def test_ensemble_groups_equal_the_serial_ensemble(tmp_path):
     assert grouped.attrs["ensemble_groups"] == 2
 
 
+@pytest.mark.mpi
 def test_ensemble_groups_must_divide_the_ranks(tmp_path):
     r = run_cli("-options_file", N8, "-blister_noise_scheme", "implicit", "-blister_dt", 1e-6,
                 "-blister_ensemble_groups", 3, "-blister_output",

@@ -189,11 +189,12 @@ TEST = ["-blister_jacobian", "analytic", "-blister_quiet", "-snes_test_jacobian"
 @pytest.mark.parametrize("ranks, args", [
     (1, ["-options_file", "options/n8.opts", "-blister_noise_scheme", "implicit", "-blister_dt", 1e-6,
          "-da_grid_x", 21, "-blister_realizations", 1, "-blister_t_end", 3e-6]),
-    (2, ["-options_file", "options/n8.opts", "-blister_noise_scheme", "implicit", "-blister_dt", 1e-6,
-         "-da_grid_x", 21, "-blister_realizations", 1,
-         "-blister_t_end", 2e-6, "-blister_bc", "periodic", "-blister_mobility", "arithmetic"]),
-    (2, ["-options_file", "options/n0_2d.opts", "-da_grid_x", 9, "-da_grid_y", 7,
-         "-blister_t_end", 3e-9, "-blister_spring", 50]),
+    pytest.param(2, ["-options_file", "options/n8.opts", "-blister_noise_scheme", "implicit",
+                     "-blister_dt", 1e-6, "-da_grid_x", 21, "-blister_realizations", 1,
+                     "-blister_t_end", 2e-6, "-blister_bc", "periodic", "-blister_mobility",
+                     "arithmetic"], marks=pytest.mark.mpi),
+    pytest.param(2, ["-options_file", "options/n0_2d.opts", "-da_grid_x", 9, "-da_grid_y", 7,
+                     "-blister_t_end", 3e-9, "-blister_spring", 50], marks=pytest.mark.mpi),
 ])
 def test_petsc_jacobian_check(ranks, args):
     """PETSc's own check on 1 and 2 ranks: dense forward differences with a relative step
@@ -221,6 +222,7 @@ def _run(tmp_path, name, jac, ranks=1):
         return f["diagnostics/H"][:], f["snapshots/h"][:]
 
 
+@pytest.mark.mpi
 def test_same_run_as_fd(tmp_path):
     """1D noisy, 5 steps: H(t) and h agree to the Newton tolerance (max |dh| <= 1e-10 max h)."""
     H_fd, h_fd = _run(tmp_path, "fd", "fd")

@@ -186,13 +186,36 @@ def test_stop_and_restart_continue_every_member_bitwise(tmp_path, ranks):
 
 
 def test_restart_refuses_another_model(tmp_path):
-    ck = tmp_path / "run.ckpt"
+    """Every option whose role (options.ROLES) is model, stream or schedule, and the step of
+    a noisy run, is the checkpoint's identity: changing one is refused with one line, and
+    the output is not touched."""
+    ck, out = tmp_path / "run.ckpt", tmp_path / "run.h5"
     common = ("-blister_t_end", 2e-5, "-blister_realizations", 1, "-blister_checkpoint", ck,
-              "-blister_output", tmp_path / "run.h5")
+              "-blister_output", out)
     assert run_cli(*N8, *common, "-blister_stop_at", 1e-5).returncode == 0
-    r = run_cli(*N8, *common, "-blister_restart", ck, "-blister_spring", 100)
-    assert r.returncode == 2 and "-blister_spring is 100.0 here but 0.0" in r.stderr, r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
+    before = out.read_bytes()
+    for flag, value, needle in [("-blister_spring", 100, "-blister_spring is 100.0 here but 0.0"),
+                                ("-blister_ito_correction", "false", "-blister_ito_correction"),
+                                ("-blister_noise_dt", 5e-7, "-blister_noise_dt"),
+                                ("-blister_dt", 1.5625e-8, "-blister_dt"),
+                                ("-blister_nsave", 7, "-blister_nsave")]:
+        r = run_cli(*N8, *common, "-blister_restart", ck, flag, value)
+        assert r.returncode == 2 and needle in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+    assert out.read_bytes() == before
+
+
+def test_every_option_says_what_it_is_to_a_restart():
+    """An option cannot be declared without its role, so none can be left out of the
+    checkpoint identity by forgetting it."""
+    from tsblister.checkpoint import IDENTITY
+    from tsblister.options import OPTIONS, Option
+
+    with pytest.raises(TypeError):
+        Option("new", "real", 0.0, "a new option without a role")
+    assert {"dim", "N", "seed", "spring", "vdw", "ito_correction", "t_end"} <= set(IDENTITY)
+    assert not {"output", "quiet", "checkpoint", "restart", "stop_at"} & set(IDENTITY)
+    assert all(o.role for o in OPTIONS)
 
 
 def test_n8_conserves_mass_and_stays_positive(tmp_path):

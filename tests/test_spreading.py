@@ -69,6 +69,7 @@ def test_theta_and_bdf_agree(tmp_path):
         assert np.abs(cn[key] / bdf[key] - 1).max() < 1e-3
 
 
+@pytest.mark.mpi
 @pytest.mark.parametrize("dim", [1, 2])
 def test_two_ranks_equal_one(tmp_path, dim):
     if dim == 1:

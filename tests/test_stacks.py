@@ -24,7 +24,8 @@ def final_heights(tmp_path, name, args, ranks=1):
 
 
 @pytest.mark.parametrize("model, stack, ranks", [
-    (model, stack, ranks) for model in ("1D", "2D")
+    pytest.param(model, stack, ranks, marks=[pytest.mark.mpi] if ranks > 1 else [])
+    for model in ("1D", "2D")
     for stack, ranks in (("lagged_lu", 1), ("mg", 1), ("asm", 2), ("mg", 2))])
 def test_stack_gives_the_lu_solution(tmp_path, model, stack, ranks):
     args = MODEL_1D if model == "1D" else MODEL_2D
@@ -39,10 +40,13 @@ def test_pyamg_stack_runs_a_noisy_step_sequence(tmp_path):
             "-da_grid_x", 41, "-blister_realizations", 1,
             "-blister_t_end", 5e-6, "-options_file", "options/stack_pyamg.opts"]
     h = final_heights(tmp_path, "pyamg", args)
-    assert np.all(h > 0) and abs(h.sum() / final_heights(tmp_path, "lu", args[:-2]).sum() - 1) < 1e-12
+    reference = final_heights(tmp_path, "lu", args[:-2])
+    assert np.all(h > 0) and abs(h.sum() / reference.sum() - 1) < 1e-12
+    assert np.abs(h - reference).max() < 1e-6 * reference.max()  # the same steps as LU
 
 
-@pytest.mark.parametrize("ranks, expected", [(1, "type: lu"), (2, "type: asm")])
+@pytest.mark.parametrize("ranks, expected", [
+    (1, "type: lu"), pytest.param(2, "type: asm", marks=pytest.mark.mpi)])
 def test_default_2d_stack_follows_the_benchmark_unless_a_solver_is_given(ranks, expected):
     common = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
               "-blister_t_end", 1e-8, "-blister_quiet", "-ksp_view"]

@@ -1,12 +1,16 @@
 """`python -m tsblister`: options -> problem -> TS -> trackers -> diagnostics -> file.
 
-Exit status: 0 finished (or -help, or -blister_stop_at), 2 bad input (one line, nothing
-written), 3 the run could not go on or a signal stopped it (it says why; the output keeps
-every row written so far).
+Exit status (also in -help and the README): 0 finished (or -help, or stopped at
+-blister_stop_at); 2 bad input (one line naming the option or file, nothing written); 3
+stopped by a signal, resumable from its checkpoint; 4 the run cannot go on (diverged,
+positivity lost, a solver or internal error: one line says why). The output keeps every row
+written so far.
 """
 
 import os
 import sys
+
+SIGNALLED, CANNOT_GO_ON = 3, 4
 
 
 def _say(rank, text, stream=sys.stderr):
@@ -45,11 +49,16 @@ def main(argv):
         _say(rank, f"tsblister: error: {err}")
         return 2
     except Exception as err:  # a failure on one rank must not leave the others waiting
-        print(f"tsblister: the run could not go on (rank {rank}): {type(err).__name__}: "
-              f"{str(err).splitlines()[0] if str(err) else ''}", file=sys.stderr, flush=True)
+        cause = err.__cause__ or err.__context__  # a Python hook's error inside PETSc
+        if isinstance(err, PETSc.Error) and cause is not None:
+            err = cause
+        what = (f"PETSc error code {err.ierr}" if isinstance(err, PETSc.Error) else
+                f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}")
+        print(f"tsblister: the run cannot go on (rank {rank}): {what}", file=sys.stderr,
+              flush=True)
         if PETSc.COMM_WORLD.getSize() > 1:
-            PETSc.COMM_WORLD.tompi4py().Abort(3)
-        return 3
+            PETSc.COMM_WORLD.tompi4py().Abort(CANNOT_GO_ON)
+        return CANNOT_GO_ON
 
 
 def _run(PETSc, params, rank):
@@ -169,10 +178,10 @@ def _finish(rank, params, output, work):
         saved = f"; checkpoint {params['checkpoint']}" if params["checkpoint"] else ""
         output.close(f"interrupted: {err}{saved}")
         _say(rank, f"tsblister: {err}{saved}; output kept")
-        return 3 if err.signalled else 0
+        return SIGNALLED if err.signalled else 0
     except RunStopped as err:
         output.close(f"stopped: {err}")
-        _say(rank, f"tsblister: the run could not go on: {err}; output kept")
-        return 3
+        _say(rank, f"tsblister: the run cannot go on: {err}; output kept")
+        return CANNOT_GO_ON
     output.close("finished")
     return 0

@@ -28,21 +28,19 @@ import numpy as np
 from petsc4py import PETSc
 
 from . import __version__
-from .options import InputError
+from .options import OPTIONS, InputError
 
 FORMAT = "tsblister-checkpoint-1"
-IDENTITY = ("dim", "L", "eps", "ic", "h0", "bc", "mobility", "N", "noise_scheme", "seed",
-            "noise_floor", "realizations", "realization_first", "t_end", "save", "nsave",
-            "t_save_first", "snapshot_every", "vdw", "spring", "spring_length",
-            "ito_correction", "noise_dt", "batch")
+IDENTITY = tuple(o.name for o in OPTIONS if o.role in ("model", "stream", "schedule"))
+STEP = tuple(o.name for o in OPTIONS if o.role == "step")
+HISTORY = tuple(o.name for o in OPTIONS if o.role == "history")
 
 
 def identity(params, grid):
-    """The parameters a restart must not change, with the grid's node counts."""
+    """What a restart must not change (options.ROLES), with the grid's node counts."""
     ident = {k: params[k] for k in IDENTITY}
     ident["nodes"] = np.array(grid.sizes)
-    if params["N"] > 0:
-        ident["dt"] = params["dt"]
+    ident.update({k: params[k] for k in (STEP if params["N"] > 0 else HISTORY)})
     return ident
 
 

@@ -10,9 +10,13 @@ from .simulation import Interrupted, RunStopped
 
 class Checkpoints:
     """When to write a checkpoint: at the first step end at or past each multiple of K steps,
-    every S seconds of wall time, and when forced. Multiples of K, not K steps after the
-    last one, so that a restarted run writes (and restarts its history) where the
-    uninterrupted run does."""
+    when forced, and (noisy runs) every S seconds of wall time. Multiples of K, not K steps
+    after the last one, so that a restarted run writes where the uninterrupted run does.
+
+    A deterministic run restarts its multistep history at every multiple of K, written or
+    not (Simulation.run), and the clock does not write it: its trajectory is one function
+    of the options, not of -blister_checkpoint or the wall clock. (A noisy TS run takes
+    one-step methods and keeps no history, so the clock may write anywhere.)"""
 
     def __init__(self, sim, params, output, runs, options_text):
         self.sim, self.output, self.runs = sim, output, runs
@@ -26,23 +30,23 @@ class Checkpoints:
 
     def __call__(self, ts, tracker, force=False):
         """Write a checkpoint if one is due; True if it did."""
-        if not self.path:
-            return False
         step = ts.getStepNumber()
         if self.realization != self.sim.realization:  # a new (or the restored) realization
             self.realization = self.sim.realization
             self.next_due = self._after(step - 1)
-        due = force or (self.steps and step >= self.next_due)
-        if self.seconds and not due:  # rank 0's clock decides, for every rank alike
-            due = self.comm.bcast(time.monotonic() - self.last_time >= self.seconds, root=0)
-        if not due:
-            return False
-        ckpt.write(self.path, self.sim, ts, tracker, self.runs, self.output.rows(),
-                   self.options_text)
-        self.next_due, self.last_time = self._after(step), time.monotonic()
-        if self.sim.params["N"] == 0:
-            ts.restartStep()  # the run that continues from here restarts its history here too
-        return True
+        regular = bool(self.steps) and step >= self.next_due
+        if regular:
+            self.next_due = self._after(step)
+        noisy = self.sim.params["N"] > 0
+        clock = False
+        if self.path and self.seconds and noisy and not (force or regular):
+            clock = self.comm.bcast(time.monotonic() - self.last_time >= self.seconds, root=0)
+        wrote = bool(self.path) and (force or regular or clock)  # rank 0's clock, for all
+        if wrote:
+            ckpt.write(self.path, self.sim, ts, tracker, self.runs, self.output.rows(),
+                       self.options_text)
+            self.last_time = time.monotonic()
+        return wrote
 
     def _after(self, step):
         return (step // self.steps + 1) * self.steps if self.steps else float("inf")

@@ -7,13 +7,20 @@ of a PETSc traceback.
 
 import difflib
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 PREFIX = "blister_"
 
 
 class InputError(Exception):
     """Bad user input: printed as one line, exit status 2, nothing written."""
+
+
+# What an option is to a restart. "model", "stream" and "schedule" options are the
+# checkpoint's identity (checkpoint.identity): a restart that changes one is refused. "step"
+# is identity when the run is noisy (the fixed step sets the noise), "history" when it is
+# deterministic (the multistep history restarts on its schedule); "run" may change.
+ROLES = ("model", "stream", "schedule", "step", "history", "run")
 
 
 @dataclass(frozen=True)
@@ -24,6 +31,11 @@ class Option:
     help: str
     choices: tuple = ()
     check: object = None  # (predicate, message) on the parsed value
+    role: str = field(kw_only=True)  # one of ROLES: required, so that none is forgotten
+
+    def __post_init__(self):
+        if self.role not in ROLES:
+            raise ValueError(f"option {self.name}: role {self.role!r} is not one of {ROLES}")
 
     @property
     def flag(self):
@@ -40,82 +52,93 @@ def _nonnegative():
 
 OPTIONS = (
     # problem
-    Option("dim", "int", 1, "space dimension", check=(lambda v: v in (1, 2), "must be 1 or 2")),
-    Option("L", "real", 1.0, "half-width of the domain [-L, L]^dim", check=_positive()),
-    Option("eps", "real", 0.01, "pre-wetted film thickness", check=_positive()),
+    Option("dim", "int", 1, "space dimension", check=(lambda v: v in (1, 2), "must be 1 or 2"),
+           role="model"),
+    Option("L", "real", 1.0, "half-width of the domain [-L, L]^dim", check=_positive(),
+           role="model"),
+    Option("eps", "real", 0.01, "pre-wetted film thickness", check=_positive(), role="model"),
     Option("ic", "choice", "blister", "initial condition: eps + 1 - tanh(50|x|^2), or a flat film",
-           choices=("blister", "flat")),
-    Option("h0", "real", 1.0, "film thickness of -blister_ic flat", check=_positive()),
+           choices=("blister", "flat"), role="model"),
+    Option("h0", "real", 1.0, "film thickness of -blister_ic flat", check=_positive(),
+           role="model"),
     Option("bc", "choice", "pinned", "boundary: h pinned, psi = 0, zero mass flux; or periodic",
-           choices=("pinned", "periodic")),
+           choices=("pinned", "periodic"), role="model"),
     Option("mobility", "choice", "entropy",
            "face mobility: entropy 2 hi^2 hj^2/(hi + hj) or arithmetic (hi^3 + hj^3)/2",
-           choices=("entropy", "arithmetic")),
+           choices=("entropy", "arithmetic"), role="model"),
     Option("jacobian", "choice", "analytic",
            "Newton's Jacobian: finite-difference coloring, or assembled analytic",
-           choices=("fd", "analytic")),
+           choices=("fd", "analytic"), role="run"),
     Option("newton_htol", "real", 1e-10,
            "Newton has converged when max |dh| <= this * max |h| (or |F| <= -snes_atol)",
-           check=_positive()),
+           check=_positive(), role="run"),
     # adhesion (docs/numerics.md: sign convention)
     Option("vdw", "real", 0.0, "van der Waals strength Gamma = A L^4/(B h0^4): p += Gamma/(3 h^3)",
-           check=_nonnegative()),
+           check=_nonnegative(), role="model"),
     Option("spring", "real", 0.0, "adhesive-spring strength S = K L^4/B: p += S (h - l)",
-           check=_nonnegative()),
+           check=_nonnegative(), role="model"),
     Option("spring_length", "real", 0.01, "rest length l of the springs (units of h0)",
-           check=_positive()),
+           check=_positive(), role="model"),
     # noise
-    Option("N", "real", 0.0, "noise strength N = sqrt(2 kT L^2/(B h0^2))", check=_nonnegative()),
+    Option("N", "real", 0.0, "noise strength N = sqrt(2 kT L^2/(B h0^2))", check=_nonnegative(),
+           role="model"),
     Option("ito_correction", "bool", True,
            "with noise, add the Ito drift (N^2/2) sum_j dA_ij/dh_j that keeps the Gibbs "
-           "measure invariant (docs/noise.md)"),
+           "measure invariant (docs/noise.md)", role="model"),
     Option("noise_scheme", "choice", "metropolis",
            "metropolis: Metropolis-adjusted linearly implicit step, exactly Gibbs-invariant, "
            "batched (docs/noise.md); TS schemes: implicit (frozen increment as a source in "
            "the step) or explicit (added after it)",
-           choices=("metropolis", "implicit", "explicit")),
+           choices=("metropolis", "implicit", "explicit"), role="stream"),
     Option("batch", "int", 40, "metropolis: members integrated together in one batch",
-           check=(lambda v: v >= 1, "must be >= 1")),
+           check=(lambda v: v >= 1, "must be >= 1"), role="stream"),
     Option("noise_dt", "real", 0.0,
            "interval of the Brownian path's coarsest level (0: -blister_dt); -blister_dt = "
            "noise_dt/2^k runs the same path refined by Brownian bridges",
-           check=_nonnegative()),
+           check=_nonnegative(), role="stream"),
     Option("seed", "int", 0, "key of the counter-based random stream",
-           check=(lambda v: 0 <= v < 2**64, "must be in [0, 2^64)")),
+           check=(lambda v: 0 <= v < 2**64, "must be in [0, 2^64)"), role="stream"),
     Option("realizations", "int", 1, "ensemble size M (realizations 0..M-1)",
-           check=(lambda v: v >= 1, "must be >= 1")),
+           check=(lambda v: v >= 1, "must be >= 1"), role="schedule"),
     Option("realization_first", "int", 0, "index of the first realization of this run",
-           check=_nonnegative()),
+           check=_nonnegative(), role="schedule"),
     Option("ensemble_groups", "int", 1,
            "split the ranks into this many groups that share out the realizations",
-           check=(lambda v: v >= 1, "must be >= 1")),
+           check=(lambda v: v >= 1, "must be >= 1"), role="run"),
     Option("noise_floor", "real", 0.1,
            "positivity limiter: a node keeps at least this fraction of h against noise outflow",
-           check=(lambda v: 0 < v < 1, "must be in (0, 1)")),
+           check=(lambda v: 0 < v < 1, "must be in (0, 1)"), role="model"),
     # time
-    Option("t_end", "real", 1e-2, "final time", check=_positive()),
-    Option("dt", "real", 1e-8, "initial time step; with N > 0 the fixed step", check=_positive()),
+    Option("t_end", "real", 1e-2, "final time", check=_positive(), role="schedule"),
+    Option("dt", "real", 1e-8, "initial time step; with N > 0 the fixed step", check=_positive(),
+           role="step"),
     # output
-    Option("output", "string", "", "HDF5 output file (empty: no file)"),
-    Option("save", "choice", "log", "spacing of the save times", choices=("log", "linear")),
+    Option("output", "string", "", "HDF5 output file (empty: no file)", role="run"),
+    Option("save", "choice", "log", "spacing of the save times", choices=("log", "linear"),
+           role="schedule"),
     Option("nsave", "int", 40, "number of save times (diagnostics rows)",
-           check=(lambda v: v >= 1, "must be >= 1")),
+           check=(lambda v: v >= 1, "must be >= 1"), role="schedule"),
     Option("t_save_first", "real", 1e-6, "first save time of -blister_save log",
-           check=_positive()),
+           check=_positive(), role="schedule"),
     Option("snapshot_every", "int", 1, "store h at every k-th save time (0: never)",
-           check=_nonnegative()),
-    Option("quiet", "bool", False, "no progress lines"),
+           check=_nonnegative(), role="schedule"),
+    Option("quiet", "bool", False, "no progress lines", role="run"),
     # checkpoints
-    Option("checkpoint", "string", "", "checkpoint file, rewritten atomically (empty: none)"),
-    Option("checkpoint_steps", "int", 1000, "write the checkpoint every this many steps (0: never)",
-           check=_nonnegative()),
+    Option("checkpoint", "string", "", "checkpoint file, rewritten atomically (empty: none)",
+           role="run"),
+    Option("checkpoint_steps", "int", 1000,
+           "write the checkpoint every this many steps (0: never); deterministic runs restart "
+           "their BDF history there, checkpoint or not", check=_nonnegative(), role="history"),
     Option("checkpoint_seconds", "real", 600.0,
-           "... and at least every this many seconds of wall time (0: never)", check=_nonnegative()),
-    Option("restart", "string", "", "continue the run saved in this checkpoint file"),
+           "... and, noisy runs, at least every this many seconds of wall time (0: never); "
+           "deterministic runs keep the step schedule, so the clock cannot change them",
+           check=_nonnegative(),
+           role="run"),
+    Option("restart", "string", "", "continue the run saved in this checkpoint file", role="run"),
     Option("stop_at", "real", 0.0,
            "stop at this time with a checkpoint (N = 0: at the next regular checkpoint), "
            "keeping the schedule of t_end (0: run to t_end)",
-           check=_nonnegative()),
+           check=_nonnegative(), role="run"),
 )
 
 BY_NAME = {o.name.lower(): o for o in OPTIONS}
@@ -173,6 +196,18 @@ def read_petsc_options(database):
     for key in database.getAll():
         if key.startswith(PREFIX):
             database.getString(key)
+    if database.hasName("ts_max_time"):  # PETSc's name for the final time: the same setting
+        text = database.getString("ts_max_time")
+        try:
+            value = float(text)
+        except (TypeError, ValueError):
+            raise InputError(f"-ts_max_time: expected a number, got '{text}'") from None
+        if not value > 0:
+            raise InputError(f"-ts_max_time: must be > 0 (got {text})")
+        if database.hasName(f"{PREFIX}t_end") and value != params["t_end"]:
+            raise InputError(f"-ts_max_time {text} and -{PREFIX}t_end {params['t_end']:g} "
+                             f"disagree: they are the same setting, give one")
+        params["t_end"] = value
     return params
 
 
@@ -194,7 +229,12 @@ def help_text():
     lines = ["tsblister options (prefix -blister_):"]
     for o in OPTIONS:
         kind = "|".join(o.choices) if o.kind == "choice" else o.kind
-        lines.append(f"  {o.flag} <{o.default}> ({kind}): {o.help}")
+        fixed = {"step": " [fixed on a noisy restart]", "history": " [fixed on a deterministic "
+                 "restart]", "run": ""}.get(o.role, " [fixed on restart]")
+        lines.append(f"  {o.flag} <{o.default}> ({kind}): {o.help}{fixed}")
+    lines.append("exit status: 0 finished (or stopped at -blister_stop_at), 2 bad input, "
+                 "3 stopped by a signal (resumable: restart from the checkpoint), 4 the run "
+                 "cannot go on")
     return "\n".join(lines)
 
 

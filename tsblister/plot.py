@@ -22,8 +22,16 @@ from fractions import Fraction
 from pathlib import Path
 
 import h5py
-import matplotlib
 import numpy as np
+
+try:
+    import matplotlib
+except ImportError:  # one line for `python -m tsblister.plot`; importers get the ImportError
+    if __name__ == "__main__":
+        print("tsblister.plot: error: needs matplotlib: pip install 'tsblister[plot]'",
+              file=sys.stderr)
+        sys.exit(2)
+    raise
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

@@ -35,8 +35,12 @@ class PyAMG:
         return method, cycle, max_coarse
 
     def setUp(self, pc):
-        import pyamg
         import scipy.sparse as sp
+        try:
+            import pyamg
+        except ImportError:
+            raise ImportError("the pyamg preconditioner needs pyamg: "
+                              "pip install 'tsblister[amg]'") from None
 
         if pc.getComm().getSize() > 1:
             raise ValueError("the pyamg preconditioner is serial (use options/stack_asm.opts "

@@ -116,6 +116,9 @@ class Simulation:
             # uninterrupted run restarts its history too; noisy runs have none to restart.
             force = bool(signalled) or (stop and p["N"] > 0)
             wrote = checkpoint(ts, tracker, force=force) if checkpoint is not None else False
+            every = p["checkpoint_steps"]
+            if p["N"] == 0 and (wrote or (every and ts.getStepNumber() % every == 0)):
+                ts.restartStep()  # on the schedule of checkpoints, written or not
             if stop and not signalled and p["N"] == 0 and p["checkpoint"] and not wrote:
                 stop = False
             if stop:

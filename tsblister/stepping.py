@@ -106,8 +106,27 @@ def make_ts(problem, params):
         ts.setThetaEndpoint(True)
     if noisy:
         check_one_step(ts)
+    check_multigrid(snes.getKSP().getPC(), problem.grid)
     restrict_tolerances_to_h(ts, da)
     return ts, defaults
+
+
+def check_multigrid(pc, grid):
+    """PCMG coarsens the DMDA by halving: refuse, with one line, levels the grid cannot
+    give (PETSc would stop with an error code at the first solve)."""
+    if pc.getType() != PETSc.PC.Type.MG:
+        return
+    levels = PETSc.Options(pc.getOptionsPrefix() or "").getInt("pc_mg_levels", 1)
+    step = 2 ** (levels - 1)
+    for n in grid.sizes:
+        cells = n if grid.periodic else n - 1
+        if cells % step or cells // step < 2:
+            fit = sorted({(cells // step) * step, -(-cells // step) * step} - {0})
+            nodes = [c if grid.periodic else c + 1 for c in fit if c // step >= 2]
+            raise InputError(f"-pc_mg_levels {levels}: {n} nodes per side do not halve "
+                             f"{levels - 1} times ({'' if grid.periodic else 'n - 1 = '}{cells} "
+                             f"is not a multiple of {step}, at least {2 * step}); use fewer "
+                             f"levels or {' or '.join(map(str, nodes)) or 'more'} nodes")
 
 
 # The stacks docs/performance.md found fastest (used unless -ksp_type or -pc_type is given):

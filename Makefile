@@ -11,7 +11,7 @@ RUN_OPTS ?= options/n8.opts
 # Debian's OpenBLAS, no Fortran.  pip caches the built wheels, so a second set-up is fast.
 export PETSC_CONFIGURE_OPTIONS := --with-fc=0 --with-blaslapack-lib=-lopenblas --with-x=0 COPTFLAGS=-O2 CXXOPTFLAGS=-O2
 
-.PHONY: env test run clean
+.PHONY: env test run resume clean
 env: $(STAMP)
 
 $(STAMP): pyproject.toml Makefile
@@ -29,10 +29,17 @@ $(STAMP): pyproject.toml Makefile
 test: $(STAMP)
 	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/python -m pytest -q tests
 
+# The main job checkpoints to out/n8.ckpt; `make resume` continues it after Ctrl-C (status 3),
+# a kill or a crash of the machine.
+RUN = PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/mpiexec -n 2 $(BIN)/python -m tsblister \
+	  -options_file $(RUN_OPTS) -blister_output out/n8.h5 -blister_checkpoint out/n8.ckpt
+
 run: $(STAMP)
 	mkdir -p out
-	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/mpiexec -n 2 $(BIN)/python -m tsblister -options_file $(RUN_OPTS) \
-	  -blister_output out/n8.h5
+	$(RUN)
+
+resume: $(STAMP)
+	$(RUN) -blister_restart out/n8.ckpt
 
 clean:
 	rm -rf $(VENV)

@@ -178,10 +178,17 @@ def test_truncated_corrupt_or_foreign_checkpoint_is_refused(tmp_path):
         r = run_cli(*NOISY, "-blister_restart", p, "-blister_output", out)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert f"'{p}'" in r.stderr and "Traceback" not in r.stderr
-    old = tmp_path / "old.ckpt"
-    old.write_bytes(data)
-    with h5py.File(old, "r+") as f:
+    flipped = tmp_path / "flipped.ckpt"
+    flipped.write_bytes(data[:-100] + bytes([data[-100] ^ 1]) + data[-99:])
+    r = run_cli(*NOISY, "-blister_restart", flipped, "-blister_output", out)
+    assert r.returncode == 2 and "corrupt (its SHA-256 does not match" in r.stderr, r.stderr
+    from tsblister.checkpoint import seal_and_replace
+
+    old, tmp = tmp_path / "old.ckpt", tmp_path / "old.ckpt.tmp"
+    tmp.write_bytes(data)
+    with h5py.File(tmp, "r+") as f:
         f.attrs["tsblister_version"] = "0.0.1"
+    seal_and_replace(str(tmp), str(old))  # a sound file of another version
     r = run_cli(*NOISY, "-blister_restart", old, "-blister_output", out)
     assert r.returncode == 2 and "written by tsblister 0.0.1" in r.stderr, r.stderr
 

@@ -116,3 +116,27 @@ def test_ts_max_time_is_the_final_time(tmp_path):
     assert r.returncode == 0, r.stderr
     with h5py.File(out, "r") as f:
         assert f["diagnostics/t"][-1] == pytest.approx(2e-6) and f.attrs["status"] == "finished"
+
+
+def test_solver_and_hook_errors_end_in_one_line(tmp_path):
+    """An error inside PETSc's solve (here a Python preconditioner's bad option) stops the
+    run with one line naming it and status 4, never a traceback."""
+    r = run_cli("-options_file", ROOT / "options/stack_pyamg.opts", *SHORT, "-pc_pyamg_method",
+                "xx", "-blister_output", tmp_path / "out.h5")
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 4 and len(lines) == 1, r.stderr
+    assert "-pc_pyamg_method xx: expected sa or rootnode" in lines[0]
+    assert "Traceback" not in r.stderr + r.stdout
+
+
+def test_plot_without_matplotlib_says_so_in_one_line():
+    """`python -m tsblister.plot` on an install without the plot extra."""
+    import subprocess
+    import sys
+
+    code = ("import runpy, sys; sys.modules['matplotlib'] = None; "
+            "runpy.run_module('tsblister.plot', run_name='__main__')")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        "tsblister.plot: error: needs matplotlib: pip install 'tsblister[plot]'"]

@@ -7,7 +7,6 @@ positivity lost, a solver or internal error: one line says why). The output keep
 written so far.
 """
 
-import os
 import sys
 
 SIGNALLED, CANNOT_GO_ON = 3, 4
@@ -66,7 +65,7 @@ def _run(PETSc, params, rank):
     from . import checkpoint
     from .ensemble import run_ensemble
     from .options import InputError, help_text
-    from .output import Output
+    from .output import Output, replay
     from .simulation import Simulation, catch_signals
 
     comm = PETSc.COMM_WORLD
@@ -92,12 +91,14 @@ def _run(PETSc, params, rank):
     resume = None
     if params["restart"]:
         resume = checkpoint.read(params["restart"], sim)
-        _check_restart_output(params)
 
     options_text = _options_text(PETSc)
     metadata = _metadata(PETSc, params, options_text)
     output = Output(params["output"], sim.grid, params, metadata, writer=rank == 0,
-                    resume_rows=None if resume is None else resume["output_rows"])
+                    restarts=0 if resume is None else resume["restarts"] + 1,
+                    replay=None if resume is None else replay(
+                        params, resume["runs"], resume["tracker"]["rows"],
+                        resume["tracker"]["snapshots"]))
     if not params["quiet"]:
         g = sim.grid
         sizes = "x".join(str(n) for n in g.sizes)
@@ -109,15 +110,6 @@ def _run(PETSc, params, rank):
     catch_signals()
     return _finish(rank, params, output,
                    lambda: run_ensemble(sim, output, params, options_text, resume, world))
-
-
-def _check_restart_output(params):
-    """A restart continues the output of the checkpointed run: it must be there."""
-    from .options import InputError
-
-    if params["output"] and not os.path.isfile(params["output"]):
-        raise InputError(f"-blister_output: '{params['output']}' is missing; a restart "
-                         "continues the output of the checkpointed run")
 
 
 def _metadata(PETSc, params, options_text):
@@ -150,11 +142,11 @@ def _run_batched(PETSc, params, rank):
     resume = None
     if params["restart"]:
         resume = ens.read(params["restart"])
-        _check_restart_output(params)
     options_text = _options_text(PETSc)
     output = Output(params["output"], ens.grid, params, _metadata(PETSc, params, options_text),
                     writer=rank == 0,
-                    resume_rows=None if resume is None else resume["output_rows"])
+                    restarts=0 if resume is None else resume["restarts"] + 1,
+                    replay=None if resume is None else ens.replay(resume))
     if not params["quiet"]:
         g = ens.grid
         _say(rank, f"tsblister {__version__}: {g.dim}D {'x'.join(map(str, g.sizes))} nodes "

@@ -9,7 +9,6 @@ output.Output; a checkpoint (every -blister_checkpoint_steps steps, after
 -blister_stop_at) holds the current batches of all ranks and the members already done.
 """
 
-import os
 import time
 
 import h5py
@@ -22,6 +21,7 @@ from .grid import Grid
 from .metropolis import Lattice, Metropolis
 from .model import Blister
 from .options import InputError
+from .output import replay
 from .simulation import _SIGNAL, Interrupted
 from .trackers import DIAGNOSTICS, INTERVENTIONS, save_times
 
@@ -158,6 +158,14 @@ class BatchEnsemble:
             one = {key: value[0] for key, value in values.items()}
             stream.append_row(n * p["dt"], one, full[0].reshape(shape) if snap else None, snap)
 
+    def replay(self, resume):
+        """output.replay of the checkpoint `resume` (BatchEnsemble.read); a single run's rows
+        are those of member 0 of rank 0's batch."""
+        _, _, rows, snaps, _ = resume["batch"]
+        first = {key: [row[0] for row in value] for key, value in rows.items()} \
+            if snaps else {"t": []}
+        return replay(self.params, resume["runs"], first, snaps[0] if snaps else None)
+
     # ----- checkpoints -----
     def _maybe_checkpoint(self, k, n, h, rows, snaps, counts, realizations, runs,
                           options_text, output):
@@ -173,7 +181,7 @@ class BatchEnsemble:
         due = (p["checkpoint_steps"] and n % p["checkpoint_steps"] == 0) or clock
         if p["checkpoint"] and n < self.n_end and (due or stop or signalled):
             self.write(p["checkpoint"], k, n, h, rows, snaps, counts, realizations, runs,
-                       options_text, output.rows())
+                       options_text, output.restarts)
             self.last = time.monotonic()
         if stop or signalled:
             why = f"signal {signalled}" if signalled else f"-blister_stop_at {p['stop_at']:g}"
@@ -181,7 +189,7 @@ class BatchEnsemble:
                               f"({why})", bool(signalled))
 
     def write(self, path, k, n, h, rows, snaps, counts, realizations, runs, options_text,
-              output_rows):
+              restarts):
         """Collective: gather every rank's batch and write one checkpoint atomically."""
         mine = {"realizations": np.asarray(realizations), "h": h, "counts": counts,
                 "rows": {key: np.array(v) for key, v in rows.items()},
@@ -190,9 +198,9 @@ class BatchEnsemble:
         if self.comm.rank != 0:
             return
         tmp = path + ".tmp"
-        with h5py.File(tmp, "w") as f:
+        with ckpt.create(tmp) as f:
             f.attrs.update(format=FORMAT, tsblister_version=ckpt.__version__, round=k, step=n,
-                           options=options_text, output_rows=np.array(output_rows),
+                           options=options_text, restarts=restarts,
                            ranks=self.comm.size)
             ident = f.create_group("identity")
             for key, value in ckpt.identity(self.params, self.grid).items():
@@ -207,9 +215,7 @@ class BatchEnsemble:
                 for i, s in enumerate(part["snapshots"]):
                     g[f"snapshots/{i:06d}"] = s
             ckpt.write_runs(f.create_group("ensemble_state"), runs)
-            f.flush()
-            os.fsync(f.id.get_vfd_handle())
-        ckpt.replace(tmp, path)
+        ckpt.seal_and_replace(tmp, path)
 
     def read(self, path):
         """Read a batch checkpoint (rank 0) and hand each rank its batch."""
@@ -255,7 +261,7 @@ class BatchEnsemble:
                                   g["realizations"][()]))
                 return {"round": int(f.attrs["round"]), "step": int(f.attrs["step"]),
                         "ranks": ranks, "parts": parts,
-                        "output_rows": tuple(int(v) for v in f.attrs["output_rows"]),
+                        "restarts": int(f.attrs["restarts"]),
                         "runs": ckpt.read_runs(f["ensemble_state"])}
-            except (KeyError, OSError, ValueError) as err:
+            except (KeyError, OSError, ValueError, TypeError, IndexError) as err:
                 raise InputError(f"{where}: truncated or corrupt ({err})") from None

@@ -10,17 +10,19 @@ the three fields, 24 bytes a node, plus the rows kept so far) holds
                      noise, save schedule); a mismatch is refused, naming the first one
   /tracker           the current realization's rows and snapshots so far, the next save
   /ensemble_state    the rows and snapshots of the realizations already done
-  output_rows        how many rows the output file had, so it continues without
-                     duplicated or missing rows
+  restarts           how many restarts the run had: a restart rebuilds the output from
+                     this file (output.Output), never from the output a killed run left
 
-It is written to FILE.tmp, flushed, fsynced and renamed over FILE, so that a crash at any
-moment leaves the previous checkpoint intact. It is read with h5py only (no pickle, no
+It is written to FILE.tmp, sealed with the SHA-256 of its contents in its first 512 bytes (an
+HDF5 user block), fsynced and renamed over FILE, so that a crash at any moment leaves the
+previous checkpoint intact and a changed byte anywhere is refused. It is read with h5py only (no pickle, no
 eval). With noise it is written at a noise-interval boundary, where the theta step's state
 is U alone; deterministic runs write at multiples of -blister_checkpoint_steps and restart
 the stepper's history there (the run that reads it restarts there as well), so a
 continued run repeats the uninterrupted one bit for bit on the same rank count.
 """
 
+import hashlib
 import os
 
 import h5py
@@ -62,6 +64,35 @@ def read_runs(group):
             for name in sorted(group)]
 
 
+USERBLOCK = 512  # the file's first bytes, before the HDF5 data: the seal
+SEAL = b"tsblister-checkpoint-sha256:"
+
+
+def create(tmp):
+    """A new checkpoint file, with room for its seal."""
+    return h5py.File(tmp, "w", userblock_size=USERBLOCK)
+
+
+def _digest(fh):
+    fh.seek(USERBLOCK)
+    digest = hashlib.sha256()
+    for chunk in iter(lambda: fh.read(1 << 20), b""):
+        digest.update(chunk)
+    return digest.hexdigest().encode()
+
+
+def seal_and_replace(tmp, path):
+    """Write the SHA-256 of the closed checkpoint `tmp` into its first bytes, fsync it and
+    rename it over `path`: a restart then refuses a file with any byte changed."""
+    with open(tmp, "r+b") as fh:
+        seal = (SEAL + _digest(fh)).ljust(USERBLOCK, b"\0")
+        fh.seek(0)
+        fh.write(seal)
+        fh.flush()
+        os.fsync(fh.fileno())
+    replace(tmp, path)
+
+
 def replace(tmp, path):
     """Rename the fsynced `tmp` over `path` and fsync the folder: atomic on POSIX."""
     os.replace(tmp, path)
@@ -78,6 +109,12 @@ def open_checkpoint(path, fmt, versions=()):
     where = f"-blister_restart: '{path}'"
     if not os.path.isfile(path):
         raise InputError(f"{where}: no such file")
+    with open(path, "rb") as fh:
+        head = fh.read(USERBLOCK)
+        if not head.startswith(SEAL):
+            raise InputError(f"{where}: not a sealed tsblister checkpoint")
+        if head[len(SEAL):len(SEAL) + 64] != _digest(fh):
+            raise InputError(f"{where}: corrupt (its SHA-256 does not match its contents)")
     try:
         f = h5py.File(path, "r")
     except OSError as err:
@@ -115,14 +152,14 @@ def _write_dict(group, rows):
         group[key] = np.asarray(value, dtype=float)
 
 
-def write(path, sim, ts, tracker, runs, output_rows, options_text):
+def write(path, sim, ts, tracker, runs, restarts, options_text):
     """Collective: gather the state and write the checkpoint atomically on rank 0."""
     U = sim.grid.natural_gather(ts.getSolution())
     counters = sim.counters()
     if sim.grid.da.comm.getRank() != 0:
         return
     tmp = path + ".tmp"
-    with h5py.File(tmp, "w") as f:
+    with create(tmp) as f:
         f.attrs["format"] = FORMAT
         f.attrs["tsblister_version"] = __version__
         f.attrs["petsc_version"] = _petsc_version()
@@ -131,7 +168,7 @@ def write(path, sim, ts, tracker, runs, output_rows, options_text):
         f.attrs["dt"] = ts.getTimeStep()
         f.attrs["realization"] = sim.realization
         f.attrs["options"] = options_text
-        f.attrs["output_rows"] = np.array(output_rows)
+        f.attrs["restarts"] = restarts
         for key, value in counters.items():
             f.attrs[f"count_{key}"] = value
         ident = f.create_group("identity")
@@ -145,9 +182,7 @@ def write(path, sim, ts, tracker, runs, output_rows, options_text):
         tr["snapshot_h"] = np.asarray(tracker.snapshots["h"], dtype=float).reshape(
             (-1,) + U.shape[:-1])
         write_runs(f.create_group("ensemble_state"), runs)
-        f.flush()
-        os.fsync(f.id.get_vfd_handle())
-    replace(tmp, path)
+    seal_and_replace(tmp, path)
 
 
 def _read_dict(group):
@@ -155,7 +190,9 @@ def _read_dict(group):
 
 
 def read(path, sim):
-    """Read and check a checkpoint on rank 0 and share it; InputError names what is wrong."""
+    """Read and check a checkpoint on rank 0; InputError names what is wrong. Only rank 0
+    keeps the fields and the snapshots (scatter_state hands each rank its part of U; the
+    other ranks never hold snapshots): the others get the scalars and rows alone."""
     comm = sim.grid.da.comm.tompi4py()
     state, error = None, None
     if comm.rank == 0:
@@ -166,7 +203,17 @@ def read(path, sim):
     error = comm.bcast(error, root=0)
     if error:
         raise InputError(error)
-    return comm.bcast(state, root=0)
+    lean = None if state is None else dict(
+        state, U=None, tracker=_without_fields(state["tracker"]),
+        runs=[_without_fields(run) for run in state["runs"]])
+    lean = comm.bcast(lean, root=0)
+    return state if comm.rank == 0 else lean
+
+
+def _without_fields(part):
+    """A tracker state or finished run as a rank other than 0 holds it: no snapshot fields."""
+    snaps = part["snapshots"]
+    return dict(part, snapshots={"t": list(snaps["t"]), "h": [None] * len(snaps["h"])})
 
 
 def _read(path, sim):
@@ -183,11 +230,11 @@ def _read(path, sim):
             runs = read_runs(f["ensemble_state"])
             return {"t": float(f.attrs["t"]), "step": int(f.attrs["step"]),
                     "dt": float(f.attrs["dt"]), "realization": int(f.attrs["realization"]),
-                    "output_rows": tuple(int(n) for n in f.attrs["output_rows"]),
+                    "restarts": int(f.attrs["restarts"]),
                     "counters": {k[len("count_"):]: int(v) for k, v in f.attrs.items()
                                  if k.startswith("count_")},
                     "U": U, "tracker": tracker, "runs": runs}
-        except (KeyError, OSError, ValueError) as err:
+        except (KeyError, OSError, ValueError, TypeError, IndexError) as err:
             raise InputError(f"{where}: truncated or corrupt ({err})") from None
 
 

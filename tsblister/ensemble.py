@@ -43,7 +43,7 @@ class Checkpoints:
             clock = self.comm.bcast(time.monotonic() - self.last_time >= self.seconds, root=0)
         wrote = bool(self.path) and (force or regular or clock)  # rank 0's clock, for all
         if wrote:
-            ckpt.write(self.path, self.sim, ts, tracker, self.runs, self.output.rows(),
+            ckpt.write(self.path, self.sim, ts, tracker, self.runs, self.output.restarts,
                        self.options_text)
             self.last_time = time.monotonic()
         return wrote

@@ -17,6 +17,7 @@ Layout
 """
 
 import datetime
+import os
 
 import h5py
 import numpy as np
@@ -58,16 +59,30 @@ def _replace(group, name, data, description):
     group[name].attrs["description"] = description
 
 
+def replay(params, runs, rows, snapshots):
+    """What an output held at a checkpoint, for `Output` to write again: the finished
+    realizations' ensemble, or (a single run) its streamed rows and snapshots."""
+    def write(output):
+        if params["realizations"] > 1:
+            if runs:
+                output.ensemble(runs)
+        else:
+            output.replay_rows(rows, snapshots, params["snapshot_every"])
+    return write
+
+
 class Output:
     """The writer (world rank 0) writes; elsewhere (or with no path) every method does nothing."""
 
-    def __init__(self, path, grid, params, metadata, writer, resume_rows=None):
-        self.file = None
+    def __init__(self, path, grid, params, metadata, writer, restarts=0, replay=None):
+        """A new output file; a restart (restarts > 0) rebuilds it from its checkpoint:
+        `replay(self)` writes the rows the checkpoint holds, into PATH.tmp, which then
+        replaces PATH. So a restart never reads the output a killed run left (possibly
+        half-written), and its output is the uninterrupted run's row for row."""
+        self.file, self.restarts = None, restarts
         if not path or not writer:
             return
-        if resume_rows is not None:
-            self._continue(path, resume_rows)
-            return
+        target, path = path, (path + ".tmp" if restarts else path)
         try:
             f = self.file = h5py.File(path, "w")
         except OSError as err:
@@ -77,6 +92,7 @@ class Output:
             f.attrs[key] = value
         f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
         f.attrs["status"] = "running"
+        f.attrs["restarts"] = restarts
         par = f.create_group("parameters")
         for key, value in params.items():
             par.attrs[key] = value
@@ -97,25 +113,22 @@ class Output:
         if params["realizations"] > 1:
             f.create_group("ensemble")
             f.attrs["realizations_done"] = 0
-
-    def _continue(self, path, rows):
-        """Reopen the output of a checkpointed run and cut it back to the checkpoint."""
-        f = self.file = h5py.File(path, "r+")
-        n_diag, n_snap = rows
-        for group in ("diagnostics", "interventions"):
-            for ds in f[group].values():
-                ds.resize(n_diag, axis=0)
-        for ds in f["snapshots"].values():
-            ds.resize(n_snap, axis=0)
-        f.attrs["status"] = "running"
-        f.attrs["restarts"] = f.attrs.get("restarts", 0) + 1
+        if replay is not None:
+            replay(self)
         f.flush()
+        if restarts:
+            os.fsync(f.id.get_vfd_handle())
+            os.replace(path, target)  # the open file follows its new name
 
-    def rows(self):
-        """(diagnostics rows, snapshot rows) written so far (rank 0; zeros elsewhere)."""
-        if self.file is None:
-            return (0, 0)
-        return (self.file["diagnostics/t"].shape[0], self.file["snapshots/t"].shape[0])
+    def replay_rows(self, rows, snapshots, every):
+        """Append the saved rows of a single run again: rows {name: [value per row]},
+        snapshots {"t", "h"} of every `every`-th row (0: none)."""
+        k = 0
+        for i, t in enumerate(rows["t"]):
+            snap = bool(every) and i % every == 0
+            values = {name: rows[name][i] for name in DIAGNOSTICS + INTERVENTIONS}
+            self.append_row(t, values, snapshots["h"][k] if snap else None, snap)
+            k += snap
 
     def append_row(self, t, values, h, snapshot):
         """One save of a single run: diagnostics, interventions and maybe a snapshot."""

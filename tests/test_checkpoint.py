@@ -96,13 +96,19 @@ def test_deterministic_stop_at_half_and_restart_is_bitwise(tmp_path):
     assert_same(fields(out), fields(ref))
 
 
-@pytest.mark.parametrize("model", ["deterministic", "noisy"])
+METROPOLIS = ["-options_file", ROOT / "options/n8.opts", "-da_grid_x", 41, "-blister_t_end", 2e-5,
+              "-blister_realizations", 1, "-blister_nsave", 5, "-blister_quiet"]
+
+
+@pytest.mark.parametrize("model", ["deterministic", "noisy", "metropolis"])
 def test_wall_clock_checkpoints_do_not_change_the_run(tmp_path, reference, model):
     """A run that checkpoints at every step end the clock allows (-blister_checkpoint_seconds
     1e-9) is bitwise the run without any checkpoint: deterministic runs restart their BDF
-    history on the step schedule, written or not, and the clock does not write them."""
-    args = (["-options_file", ROOT / "options/n0.opts", "-blister_t_end", 3e-4, "-blister_quiet",
-             "-blister_checkpoint_steps", 30] if model == "deterministic" else NOISY)
+    history on the step schedule, written or not, and the clock does not write them; the
+    noisy schemes keep no history."""
+    args = {"deterministic": ["-options_file", ROOT / "options/n0.opts", "-blister_t_end", 3e-4,
+                              "-blister_quiet", "-blister_checkpoint_steps", 30],
+            "noisy": NOISY, "metropolis": METROPOLIS}[model]
     plain, clocked = tmp_path / "plain.h5", tmp_path / "clocked.h5"
     assert run_cli(*args, "-blister_output", plain).returncode == 0
     r = run_cli(*args, "-blister_checkpoint", tmp_path / "c.ckpt", "-blister_checkpoint_seconds",

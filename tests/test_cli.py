@@ -22,8 +22,10 @@ SHORT = ["-da_grid_x", 41, "-blister_t_end", 1e-5, "-blister_nsave", 4, "-bliste
     (["-options_file", "no/such.opts"], "-options_file: cannot read 'no/such.opts'"),
     (["-ts_max_time", "1e-7", "-blister_t_end", "1e-6"], "-ts_max_time 1e-7 and -blister_t_end"),
     (["-blister_dim", "2", "-da_grid_x", "11", "-da_grid_y", "11", "-blister_t_end", "1e-9",
-      "-options_file", ROOT / "options/stack_mg.opts"],
+      "-options_file", ROOT / "options/stack_mg.opts", "-pc_mg_levels", "4"],
      "-pc_mg_levels 4: 11 nodes per side do not halve 3 times"),
+    (["-da_grid_x", "100", "-options_file", ROOT / "options/stack_mg.opts"],
+     "-pc_type mg: 100 nodes do not halve even once"),
 ])
 def test_bad_input_one_line_no_file(tmp_path, args, needle):
     out = tmp_path / "out.h5"

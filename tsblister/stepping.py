@@ -106,17 +106,33 @@ def make_ts(problem, params):
         ts.setThetaEndpoint(True)
     if noisy:
         check_one_step(ts)
-    check_multigrid(snes.getKSP().getPC(), problem.grid)
+    multigrid_levels(snes.getKSP().getPC(), problem.grid)
     restrict_tolerances_to_h(ts, da)
     return ts, defaults
 
 
-def check_multigrid(pc, grid):
-    """PCMG coarsens the DMDA by halving: refuse, with one line, levels the grid cannot
-    give (PETSc would stop with an error code at the first solve)."""
+MG_LEVELS = 4  # at most, when -pc_mg_levels is not given (docs/performance.md measured 4)
+
+
+def multigrid_levels(pc, grid):
+    """PCMG coarsens the DMDA by halving. Without -pc_mg_levels, take the most levels (up
+    to MG_LEVELS) the grid halves to, at least 4 cells a side on the coarsest; refuse, with
+    one line, levels the grid cannot give (PETSc would stop with an error code at the first
+    solve)."""
     if pc.getType() != PETSc.PC.Type.MG:
         return
-    levels = PETSc.Options(pc.getOptionsPrefix() or "").getInt("pc_mg_levels", 1)
+    opts = PETSc.Options(pc.getOptionsPrefix() or "")
+    cells = [n if grid.periodic else n - 1 for n in grid.sizes]
+    if not opts.hasName("pc_mg_levels"):
+        fits = [k for k in range(1, MG_LEVELS + 1)
+                if all(c % 2 ** (k - 1) == 0 and c // 2 ** (k - 1) >= 4 for c in cells)]
+        if max(fits, default=1) < 2:
+            raise InputError(f"-pc_type mg: {'x'.join(map(str, grid.sizes))} nodes do not "
+                             "halve even once (nodes - 1 odd); use an odd node count or "
+                             "-pc_type gamg")
+        pc.setMGLevels(max(fits))
+        return
+    levels = opts.getInt("pc_mg_levels", 1)
     step = 2 ** (levels - 1)
     for n in grid.sizes:
         cells = n if grid.periodic else n - 1

@@ -218,7 +218,8 @@ class BatchEnsemble:
         ckpt.seal_and_replace(tmp, path)
 
     def read(self, path):
-        """Read a batch checkpoint (rank 0) and hand each rank its batch."""
+        """Read a batch checkpoint (rank 0) and hand each rank its batch. The members done
+        stay on rank 0, which alone writes them (as in a run without restart)."""
         state, error = None, None
         if self.comm.rank == 0:
             try:
@@ -230,7 +231,9 @@ class BatchEnsemble:
             raise InputError(error)
         parts = self.comm.scatter(state["parts"] if state else None, root=0)
         shared = self.comm.bcast(None if state is None else
-                                 {k: v for k, v in state.items() if k != "parts"}, root=0)
+                                 {k: v for k, v in state.items() if k not in ("parts", "runs")},
+                                 root=0)
+        shared["runs"] = state["runs"] if state is not None else []
         h, rows, snaps, counts, realizations = parts
         expected = self.members()[shared["round"]]
         if not np.array_equal(expected, realizations):

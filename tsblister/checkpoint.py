@@ -15,11 +15,11 @@ the three fields, 24 bytes a node, plus the rows kept so far) holds
 
 It is written to FILE.tmp, sealed with the SHA-256 of its contents in its first 512 bytes (an
 HDF5 user block), fsynced and renamed over FILE, so that a crash at any moment leaves the
-previous checkpoint intact and a changed byte anywhere is refused. It is read with h5py only (no pickle, no
-eval). With noise it is written at a noise-interval boundary, where the theta step's state
-is U alone; deterministic runs write at multiples of -blister_checkpoint_steps and restart
-the stepper's history there (the run that reads it restarts there as well), so a
-continued run repeats the uninterrupted one bit for bit on the same rank count.
+previous checkpoint intact and a changed byte anywhere is refused. It is read with h5py only
+(no pickle, no eval). With noise it is written at a noise-interval boundary, where the theta
+step's state is U alone; deterministic runs restart the stepper's history at every multiple
+of -blister_checkpoint_steps, written or not (the run that reads it restarts there as well),
+so a continued run repeats the uninterrupted one bit for bit on the same rank count.
 """
 
 import hashlib

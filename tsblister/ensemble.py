@@ -39,9 +39,9 @@ class Checkpoints:
             self.next_due = self._after(step)
         noisy = self.sim.params["N"] > 0
         clock = False
-        if self.path and self.seconds and noisy and not (force or regular):
+        if self.path and self.seconds and noisy and not (force or regular):  # rank 0's clock,
             clock = self.comm.bcast(time.monotonic() - self.last_time >= self.seconds, root=0)
-        wrote = bool(self.path) and (force or regular or clock)  # rank 0's clock, for all
+        wrote = bool(self.path) and (force or regular or clock)  # for every rank alike
         if wrote:
             ckpt.write(self.path, self.sim, ts, tracker, self.runs, self.output.restarts,
                        self.options_text)

@@ -22,19 +22,27 @@ import h5py
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 
-CASES = {
-    "1D 41 nodes (options/n8.opts)": ["-options_file", "options/n8.opts", "-blister_dt", "3.125e-8"],
-    "1D 201 nodes": ["-options_file", "options/n8.opts", "-da_grid_x", "201",
-                     "-blister_dt", "3.125e-8"],
-    "2D 41^2, N = 1": ["-options_file", "options/n0_2d.opts", "-da_grid_x", "41",
-                       "-da_grid_y", "41", "-blister_N", "1", "-blister_dt", "1e-8",
-                       "-blister_noise_dt", "1e-8", "-ts_type", "theta", "-ts_adapt_type",
-                       "none"],
+CASES = {  # name: (options, batched schemes)
+    "1D 41 nodes (options/n8.opts)": (["-options_file", "options/n8.opts"],
+                                      ("midpoint", "metropolis")),
+    "1D 201 nodes": (["-options_file", "options/n8.opts", "-da_grid_x", "201"],
+                     ("midpoint", "metropolis")),
+    "2D 41^2, N = 1": (["-options_file", "options/n0_2d.opts", "-da_grid_x", "41",
+                        "-da_grid_y", "41", "-blister_N", "1", "-blister_dt", "1e-8",
+                        "-blister_noise_dt", "1e-8", "-ts_type", "theta", "-ts_adapt_type",
+                        "none"], ("metropolis",)),
 }
+# each scheme's production step on the 1D cases (docs/noise.md); 2D runs its case's dt
+STEP = {"midpoint": "2.5e-7", "metropolis": "3.125e-8", "implicit": "3.125e-8"}
+
+
+def last(args, flag):
+    """The value of the last `flag` in an argument list (the one tsblister takes)."""
+    return args[len(args) - args[::-1].index(flag)]
 
 
 def measure(args, members, steps, ranks, out):
-    dt = float(args[args.index("-blister_dt") + 1]) if "-blister_dt" in args else 1e-6
+    dt = float(last(args, "-blister_dt"))
     cmd = [sys.executable, "-m", "tsblister", *args, "-blister_realizations", str(members),
            "-blister_t_end", repr(steps * dt), "-blister_nsave", "2", "-blister_quiet",
            "-blister_output", str(out)]
@@ -61,25 +69,28 @@ def main():
     print("| case | scheme | M | B | ranks | 2S steps | wall (s) | µs per realization-step, "
           "whole process | µs per realization-step, marginal | accepted |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for name, case in CASES.items():
+    for name, (case, schemes) in CASES.items():
         two_d = name.startswith("2D")
         if (args.quick and name != "1D 41 nodes (options/n8.opts)") or \
                 (args.case and not name.startswith(args.case)):
             continue
         steps = 10 if args.quick else (40 if two_d else (100 if "201" in name else 500))
         members = 20 if two_d else 40
-        runs = [("metropolis", members, b, r) for b in (1, 8, 20 if two_d else 40)
-                for r in (1, 2)]
+        runs = [(scheme, members, b, r) for scheme in schemes
+                for b in (1, 8, 20 if two_d else 40) for r in (1, 2)]
         runs.append(("implicit", 1 if two_d else 4, 1, 1))
         for scheme, m, b, ranks in runs:
             extra = case + ["-blister_noise_scheme", scheme, "-blister_batch", str(b)]
-            if scheme == "implicit" and "-blister_dt" in case:  # one increment per step
-                extra += ["-blister_noise_dt", case[case.index("-blister_dt") + 1]]
+            if not two_d:
+                extra += ["-blister_dt", STEP[scheme]]
+            if scheme == "implicit":  # one increment per step
+                extra += ["-blister_noise_dt", last(extra, "-blister_dt")]
             short, _, _ = measure(extra, m, steps, ranks, out)
             wall, per, acc = measure(extra, m, 2 * steps, ranks, out)
             marginal = 1e6 * (wall - short) / (m * steps)
-            acc_text = f"{acc:.3f}" if scheme == "metropolis" else "(no test)"
-            print(f"| {name} | {scheme} | {m} | {b if scheme == 'metropolis' else 1} | "
+            acc_text = f"{acc:.3f}" if scheme != "implicit" else "(no test)"
+            batch = b if scheme != "implicit" else 1
+            print(f"| {name} | {scheme}, dt {last(extra, '-blister_dt')} | {m} | {batch} | "
                   f"{ranks} | {2 * steps} | {wall:.2f} | {per:.0f} | {marginal:.0f} | "
                   f"{acc_text} |", flush=True)
 

@@ -21,7 +21,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from tsblister.theory import fit_power_law  # noqa: E402
+from tsblister.theory import ensemble_exponent  # noqa: E402
 
 
 def run(dt, base, args, out):
@@ -41,16 +41,6 @@ def run(dt, base, args, out):
         steps = round(args.t_end / dt)
         rejected = e["rejections"][:, -1].sum() / (steps * args.realizations)
         return f["diagnostics/t"][:], e["R"][:], 1 - rejected, wall
-
-
-def exponent(t, R, window=(1e-4, 1e-3)):
-    """Exponent of <R> over the window, with a jackknife 95% interval over realizations."""
-    b, _ = fit_power_law(t, R.mean(axis=0), *window)
-    m = len(R)
-    leave = np.array([fit_power_law(t, np.delete(R, i, axis=0).mean(axis=0), *window)[0]
-                      for i in range(m)])
-    se = np.sqrt((m - 1) / m * np.sum((leave - leave.mean()) ** 2))
-    return b, 1.96 * se
 
 
 def main():
@@ -81,7 +71,7 @@ def main():
     print(f"| dt | {head} | mean |R_dt - R_2dt| at {t[marks[-1]]:.3g} | exponent [1e-4, 1e-3] "
           f"(95%) | accepted | wall |")
     print("|" + "---|" * (len(marks) + 5))
-    for k, (dt, _, R, acc, wall) in enumerate(results):
+    for k, (dt, t_run, R, acc, wall) in enumerate(results):  # saves round to each dt
         cells = " | ".join(f"{R[:, i].mean():.4f} ± {R[:, i].std(ddof=1) / np.sqrt(m):.4f}"
                            for i in marks)
         if k:
@@ -89,7 +79,8 @@ def main():
             diff = f"{d.mean():.4f} ± {d.std(ddof=1) / np.sqrt(m):.4f}"
         else:
             diff = ""
-        b, ci = exponent(t, R)
+        b, se = ensemble_exponent(t_run, R, 1e-4, 1e-3)
+        ci = 1.96 * se
         print(f"| {dt:.4g} | {cells} | {diff} | {b:.3f} ± {ci:.3f} | {acc:.3f} | {wall:.0f} s |")
     print("\nThe change of <R> on halving dt, realization by realization (same path), mean ± SE:\n")
     print("| dt | " + " | ".join(f"at {t[i]:.3g}" for i in marks) + " |")

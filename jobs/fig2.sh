@@ -13,5 +13,5 @@ started=$SECONDS
 run fig2_N0 "${common[@]}" -blister_t_end 1e-2 -blister_ensemble_groups 1
 run fig2_N1 "${common[@]}" -blister_N 1 -blister_realizations "$M" -blister_t_end "$T_NOISY" \
   -blister_dt 1.6e-6 -blister_noise_scheme implicit -ts_type theta -ts_theta_theta 0.5 \
-  -ts_adapt_type none  # TS scheme: the dense Metropolis matrices of 41^2 nodes are too big
+  -ts_adapt_type none  # TS scheme: at 41^2 the exact one accepts 5% at 1e-7 (docs/noise.md)
 echo "fig2: $((SECONDS - started)) s in all"

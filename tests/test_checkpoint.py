@@ -100,7 +100,7 @@ METROPOLIS = ["-options_file", ROOT / "options/n8.opts", "-da_grid_x", 41, "-bli
               "-blister_realizations", 1, "-blister_nsave", 5, "-blister_quiet"]
 
 
-@pytest.mark.parametrize("model", ["deterministic", "noisy", "metropolis"])
+@pytest.mark.parametrize("model", ["deterministic", "noisy", "midpoint", "metropolis"])
 def test_wall_clock_checkpoints_do_not_change_the_run(tmp_path, reference, model):
     """A run that checkpoints at every step end the clock allows (-blister_checkpoint_seconds
     1e-9) is bitwise the run without any checkpoint: deterministic runs restart their BDF
@@ -108,7 +108,9 @@ def test_wall_clock_checkpoints_do_not_change_the_run(tmp_path, reference, model
     noisy schemes keep no history."""
     args = {"deterministic": ["-options_file", ROOT / "options/n0.opts", "-blister_t_end", 3e-4,
                               "-blister_quiet", "-blister_checkpoint_steps", 30],
-            "noisy": NOISY, "metropolis": METROPOLIS}[model]
+            "noisy": NOISY, "midpoint": METROPOLIS,
+            "metropolis": METROPOLIS + ["-blister_noise_scheme", "metropolis",
+                                        "-blister_dt", 3.125e-8]}[model]
     plain, clocked = tmp_path / "plain.h5", tmp_path / "clocked.h5"
     assert run_cli(*args, "-blister_output", plain).returncode == 0
     r = run_cli(*args, "-blister_checkpoint", tmp_path / "c.ckpt", "-blister_checkpoint_seconds",

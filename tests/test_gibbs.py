@@ -14,8 +14,9 @@ reference).
 import numpy as np
 import pytest
 
-from tsblister.metropolis import Lattice, Metropolis
-from tsblister.theory import gibbs_comparison, gibbs_samples, gibbs_structure_function
+from tsblister.metropolis import Lattice, Metropolis, Midpoint
+from tsblister.theory import (gibbs_comparison, gibbs_samples, gibbs_structure_function,
+                              pinned_gibbs_comparison, pinned_gibbs_modes, pinned_gibbs_samples)
 
 PARAMS = dict(ito_correction=True, mobility="entropy", vdw=0.0, spring=0.0,
               spring_length=0.01, seed=2026)
@@ -83,3 +84,49 @@ def test_metropolis_samples_the_exact_gibbs_measure(dim, n, N, dt, realizations,
     assert np.abs(out["fraction_below_z"]).max() < 3
     if binds:
         assert kept < 0.95  # the constraint changes the exact measure
+
+
+PINNED = [
+    # nodes, rms roughness target, dt, chains, steps, sample every, positivity binds
+    pytest.param(17, 0.1, 1e-4, 96, 300, 5, False, id="1D-pinned-rms10%"),
+    pytest.param(17, 0.3, 1e-4, 96, 300, 5, False, id="1D-pinned-rms30%"),
+    pytest.param(17, 0.4, 1e-4, 96, 300, 5, True, id="1D-pinned-positivity-binds"),
+]
+
+
+@pytest.mark.parametrize("nodes, rms, dt, chains, steps, every, binds", PINNED)
+def test_midpoint_samples_the_exact_pinned_gibbs_measure(nodes, rms, dt, chains, steps, every,
+                                                          binds):
+    """The midpoint scheme (1D pinned only) on a film pinned to h = 1 at both ends, from
+    exact samples, against the exact Gaussian on the plane of fixed mass (conditioned on
+    h > 0): mode variances and quantile fractions within 3 standard errors."""
+    dx = 2.0 / (nodes - 1)
+    assert (4.0 / dx ** 2) ** 3 * dt >= 1e3
+    modes, var = pinned_gibbs_modes(nodes, dx, 1.0)
+    N = rms / np.sqrt(var.sum() / (nodes - 2))  # rms roughness sqrt(trace(cov)/nodes)
+    if binds:
+        assert 1.0 - 3.09 * rms < 0.1
+    lattice = Lattice((nodes,), (dx,), periodic=False)
+    scheme = Midpoint(lattice, dict(PARAMS, N=N), np.ones(2), dt)
+    h, _ = pinned_gibbs_samples(nodes, dx, N, chains, np.random.default_rng(99))
+    lin = scheme.linearization(h)
+    members, films, accepted = np.arange(chains), [], 0
+    for n in range(steps):
+        h, lin, ok, _ = scheme.step(h, lin, *scheme.inputs(members, n, 0, 0))
+        accepted += ok.sum()
+        if n % every == every - 1:
+            films.append(h.copy())
+    films = np.swapaxes(np.array(films), 0, 1)
+    reference, kept = pinned_gibbs_samples(nodes, dx, N, 20000, np.random.default_rng(7))
+    out = pinned_gibbs_comparison(films, reference, modes)
+    print(f"\npinned n={nodes} N={N:.2f} rms {rms} (kept by positivity {kept:.3f}) accepted "
+          f"{accepted / (steps * chains):.3f}")
+    print("S z      " + " ".join(f"{v:+.1f}" for v in out["S_z"]))
+    print("P(h < q) z " + " ".join(f"{z:+.1f}" for z in out["fraction_below_z"]))
+    np.testing.assert_allclose(h.sum(axis=1), reference[0].sum(), rtol=0, atol=1e-12)
+    assert accepted / (steps * chains) > 0.3
+    assert np.all(films > 0)
+    assert np.abs(out["S_z"]).max() < 3
+    assert np.abs(out["fraction_below_z"]).max() < 3
+    if binds:
+        assert kept < 0.95

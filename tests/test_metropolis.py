@@ -8,7 +8,7 @@ from petsc4py import PETSc
 
 from conftest import ROOT, run_cli
 from tsblister.grid import H, P
-from tsblister.metropolis import Lattice, Metropolis
+from tsblister.metropolis import Lattice, Metropolis, Midpoint
 from tsblister.model import flux_divergence, ito_drift
 from tsblister.noise import face_normals
 from tsblister.options import read_options
@@ -111,6 +111,113 @@ def test_2d_member_does_not_depend_on_its_batch():
         runs.append(h[members == 1][0])
     np.testing.assert_array_equal(runs[0], runs[1])
     assert np.abs(runs[0] - h0).max() > 1e-4
+
+
+def dense_midpoint_log_q(base, w, params, dt, lattice, h_fixed):
+    """log q_base(w) = -|xi|^2/2 + log |det d xi/dw| of the midpoint proposal from dense
+    pieces: xi = (w - dt phi_s(hb))/sqrt(2 kT dt m(hb)/dV), hb = base + G^T w/2, phi_s the
+    frozen scheme's face drift with half its Ito term, the Jacobian by central differences."""
+    with_ito = Metropolis(lattice, params, h_fixed, dt)
+    without = Metropolis(lattice, dict(params, ito_correction=False), h_fixed, dt)
+    GT, kT = lattice.GT.toarray(), with_ito.kT
+
+    def xi(v):
+        hb = (base + 0.5 * GT @ v)[None, :]
+        m = with_ito.m(hb[:, lattice.lo_free], hb[:, lattice.hi_free])
+        phi = without.face_drift(hb, m)
+        if params["ito_correction"]:
+            phi = 0.5 * (phi + with_ito.face_drift(hb, m))
+        return ((v - dt * phi) / np.sqrt(2 * kT * dt * m / lattice.dV))[0]
+
+    step = 1e-6 * np.abs(w).max()
+    J = np.array([(xi(w + step * e) - xi(w - step * e)) / (2 * step)
+                  for e in np.eye(w.size)]).T
+    x = xi(w)
+    return -0.5 * x @ x + np.linalg.slogdet(J)[1], x
+
+
+@pytest.mark.parametrize("vdw, spring, ito", [(0.0, 0.0, True), (0.5, 0.0, True),
+                                              (0.0, 20.0, True), (0.0, 0.0, False)])
+def test_midpoint_acceptance_is_the_dense_one(vdw, spring, ito):
+    """The midpoint scheme's move solves its implicit equation, and its log acceptance ratio
+    (analytic banded Jacobian, LAPACK's dgbtrf) equals the one from dense pieces, on rough
+    films h in [0.3, 1.5] at a stiffness where the mobility moves within a step."""
+    n, dt = 13, 2e-6
+    lattice = Lattice((n,), (2.0 / (n - 1),), periodic=False)
+    params = dict(N=3.0, ito_correction=ito, mobility="entropy", vdw=vdw, spring=spring,
+                  spring_length=0.5, seed=4)
+    scheme = Midpoint(lattice, params, np.ones(2), dt)
+    h = np.random.default_rng(8).uniform(0.3, 1.5, (4, lattice.n))
+    xi, _, _ = scheme.inputs(np.arange(4), 5, 0, 0)
+    w, solved = scheme.solve(h, xi, np.zeros_like(xi))
+    assert solved.all()
+    y = h + (lattice.GT @ w.T).T
+    got, _ = scheme.log_acceptance(h, scheme.energy(h), w)
+    want = []
+    for k in range(4):
+        forward, x = dense_midpoint_log_q(h[k], w[k], params, dt, lattice, np.ones(2))
+        np.testing.assert_allclose(x, xi[k], rtol=0, atol=1e-9)
+        reverse, _ = dense_midpoint_log_q(y[k], -w[k], params, dt, lattice, np.ones(2))
+        dE = scheme.energy(y[k:k + 1])[0] - scheme.energy(h[k:k + 1])[0]
+        want.append(-dE / scheme.kT + reverse - forward)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-5)
+    assert np.abs(want).max() > 1e-2 and np.abs(y - h).max() > 1e-2
+
+
+def test_midpoint_rejects_a_move_the_reverse_solve_does_not_return(monkeypatch):
+    """The exactness check is wired in: with a reverse solve that lands elsewhere, every
+    move is rejected, and with the real one the same moves are accepted."""
+    lattice = Lattice((13,), (2.0 / 12,), periodic=False)
+    params = dict(N=2.0, ito_correction=True, mobility="entropy", vdw=0.0, spring=0.0,
+                  spring_length=0.5, seed=4)
+    scheme = Midpoint(lattice, params, np.ones(2), 1e-6)
+    h = np.ones((6, lattice.n))
+    xi, _, u = scheme.inputs(np.arange(6), 0, 0, 0)
+    _, _, accepted, _ = scheme.step(h, scheme.linearization(h), xi, None, u)
+    assert accepted.sum() >= 5
+    solve = scheme.solve
+    calls = []
+
+    def elsewhere(base, target, w):
+        calls.append(1)
+        found, ok = solve(base, target, w)
+        return (found if len(calls) % 2 else 1.001 * found), ok  # the second: the reverse
+
+    monkeypatch.setattr(scheme, "solve", elsewhere)
+    _, _, accepted, positive = scheme.step(h, scheme.linearization(h), xi, None, u)
+    assert positive.all() and not accepted.any()
+
+
+def test_midpoint_member_does_not_depend_on_its_batch():
+    """options/n8.opts's grid: ten midpoint steps of member 1 alone and in a batch of 3 (one
+    stacked LU) are bit for bit the same, and the reverse solve returns to the start."""
+    lattice = Lattice((41,), (0.05,), periodic=False)
+    params = dict(N=8.0, ito_correction=True, mobility="entropy", vdw=0.0, spring=0.0,
+                  spring_length=0.5, seed=4)
+    scheme = Midpoint(lattice, params, np.full(2, 0.01), 1e-6)
+    x = np.linspace(-1, 1, 41)[lattice.free]
+    h0 = 0.01 + np.maximum(1 - x ** 2 / 0.25, 0.0)
+    runs = []
+    for members in (np.array([0, 1, 2]), np.array([1])):
+        h = np.tile(h0, (len(members), 1))
+        lin = scheme.linearization(h)
+        accepted = 0
+        for step in range(10):
+            h, lin, ok, _ = scheme.step(h, lin, *scheme.inputs(members, step, 0, 0))
+            accepted += ok[members == 1][0]
+        runs.append(h[members == 1][0])
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert accepted >= 8 and np.abs(runs[0] - h0).max() > 1e-4
+
+
+def test_midpoint_refuses_a_grid_it_cannot_run(tmp_path):
+    """2D (or periodic) has face moves that move no mass: one line, exit 2, no file."""
+    out = tmp_path / "m.h5"
+    r = run_cli("-blister_dim", 2, "-da_grid_x", 9, "-da_grid_y", 9, "-blister_N", 1,
+                "-blister_noise_scheme", "midpoint", "-blister_dt", 1e-8, "-blister_t_end",
+                1e-7, "-blister_output", out)
+    assert r.returncode == 2 and not out.exists()
+    assert r.stderr.strip().count("\n") == 0 and "-blister_noise_scheme midpoint" in r.stderr
 
 
 def test_brownian_tree_halves_sum_to_the_whole():
@@ -231,3 +338,11 @@ def test_n8_conserves_mass_and_stays_positive(tmp_path):
     assert f["interventions/limited_faces"][:].max() == 0
     print(f"N=8: {rejected[:, -1]} rejections of 2000 steps, mass error "
           f"{np.abs(mass / mass[:, :1] - 1).max():.1e}, min h {f['snapshots/h'][:].min():.2e}")
+
+
+@pytest.mark.parametrize("given, want", [({}, "midpoint"),
+                                         ({"blister_bc": "periodic"}, "metropolis"),
+                                         ({"blister_dim": "2"}, "metropolis"),
+                                         ({"blister_noise_scheme": "metropolis"}, "metropolis")])
+def test_auto_takes_the_midpoint_scheme_where_it_runs(given, want):
+    assert read_options(given)["noise_scheme"] == want

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_cli
-from tsblister.theory import EXPONENTS, fit_power_law
+from tsblister.theory import EXPONENTS, ensemble_exponent, fit_power_law
 
 N0 = ROOT / "options/n0.opts"
 N0_2D = ROOT / "options/n0_2d.opts"
@@ -83,3 +83,20 @@ def test_two_ranks_equal_one(tmp_path, dim):
         np.testing.assert_allclose(two["diagnostics"][key][:], one["diagnostics"][key][:],
                                    rtol=1e-8, atol=0)
     np.testing.assert_allclose(two["snapshots/h"][:], one["snapshots/h"][:], rtol=0, atol=1e-8)
+
+
+def test_ensemble_exponent_error_is_the_spread_over_ensembles():
+    """The jackknife SE of an ensemble's exponent matches the scatter of the exponent over
+    400 independent ensembles of 40 noisy power laws (within 15%); the least-squares SE of
+    the mean curve's fit, about 10 times too small here, does not."""
+    rng = np.random.default_rng(5)
+    t = np.geomspace(1e-4, 1e-3, 21)
+
+    def ensemble():
+        b = 0.25 + 0.05 * rng.standard_normal((40, 1))
+        return t ** b * np.exp(0.02 * rng.standard_normal((40, t.size)))
+
+    fits = np.array([ensemble_exponent(t, ensemble()) for _ in range(400)])
+    spread = fits[:, 0].std(ddof=1)
+    assert abs(fits[:, 1].mean() / spread - 1) < 0.15
+    assert fit_power_law(t, ensemble().mean(axis=0))[1] < 0.3 * spread

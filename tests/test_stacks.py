@@ -87,3 +87,19 @@ def test_a_second_simulation_does_not_inherit_the_first_ones_stack(petsc_options
     one = Simulation(PETSc.COMM_SELF, read_options({"blister_dim": "1", "blister_quiet": "1"}))
     ksp = one.ts.getSNES().getKSP()
     assert ksp.getType() == "preonly" and ksp.getPC().getType() == "lu"
+
+
+def test_a_failed_linear_solve_rebuilds_the_lagged_preconditioner(tmp_path):
+    """jobs/fig2.sh's noisy run (41^2, the 2D default of one rank: LU lagged over steps under
+    GMRES): in realization 1 GMRES fails at t = 6.4e-6 with a factor of older steps. The
+    retry must rebuild the factor; with it kept, every retry failed again and the run
+    stopped (DIVERGED_STEP_REJECTED). A regression test on that noise path."""
+    out = tmp_path / "fig2.h5"
+    r = run_cli("-options_file", "options/n0_2d.opts", "-da_grid_x", 41, "-da_grid_y", 41,
+                "-blister_N", 1, "-blister_realizations", 1, "-blister_realization_first", 1,
+                "-blister_t_end", 6.6e-6, "-blister_dt", 1.6e-6, "-blister_noise_scheme",
+                "implicit", "-ts_type", "theta", "-ts_adapt_type", "none", "-blister_nsave", 1,
+                "-blister_quiet", "-blister_output", out, timeout=300)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        assert f["interventions/snes_failures"][-1] > 0  # the path still meets the failure

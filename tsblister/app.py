@@ -10,6 +10,7 @@ written so far.
 import sys
 
 SIGNALLED, CANNOT_GO_ON = 3, 4
+BATCHED = ("metropolis", "midpoint")  # noise schemes run by batch.py, without a TS
 
 
 def _say(rank, text, stream=sys.stderr):
@@ -72,7 +73,7 @@ def _run(PETSc, params, rank):
     wants_help = PETSc.Options().hasName("help")
     if wants_help:
         _say(rank, help_text(), sys.stdout)
-    if params["N"] > 0 and params["noise_scheme"] == "metropolis" and not wants_help:
+    if params["N"] > 0 and params["noise_scheme"] in BATCHED and not wants_help:
         return _run_batched(PETSc, params, rank)
     world, sim_comm = None, comm
     groups = params["ensemble_groups"]
@@ -128,7 +129,7 @@ def _metadata(PETSc, params, options_text):
 
 
 def _run_batched(PETSc, params, rank):
-    """Noisy runs of the Metropolis scheme: batched members (batch.py), no TS."""
+    """Noisy runs of the Metropolis schemes: batched members (batch.py), no TS."""
     from . import __version__
     from .batch import BatchEnsemble
     from .options import InputError
@@ -136,8 +137,8 @@ def _run_batched(PETSc, params, rank):
     from .simulation import catch_signals
 
     if params["ensemble_groups"] > 1:
-        raise InputError("-blister_ensemble_groups: the metropolis scheme shares the members "
-                         "out over the ranks itself; use -blister_ensemble_groups 1")
+        raise InputError(f"-blister_ensemble_groups: the {params['noise_scheme']} scheme shares "
+                         "the members out over the ranks itself; use -blister_ensemble_groups 1")
     ens = BatchEnsemble(PETSc.COMM_WORLD, params)
     resume = None
     if params["restart"]:
@@ -151,7 +152,7 @@ def _run_batched(PETSc, params, rank):
         g = ens.grid
         _say(rank, f"tsblister {__version__}: {g.dim}D {'x'.join(map(str, g.sizes))} nodes "
                    f"dx={g.spacing[0]:.4g} bc={params['bc']} N={params['N']:g} "
-                   f"scheme=metropolis dt={params['dt']:g} (level {ens.level}) "
+                   f"scheme={params['noise_scheme']} dt={params['dt']:g} (level {ens.level}) "
                    f"realizations={params['realizations']} batch={params['batch']} "
                    f"ranks={PETSc.COMM_WORLD.getSize()} output={params['output'] or '-'}",
              sys.stdout)

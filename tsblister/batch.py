@@ -18,7 +18,7 @@ from petsc4py import PETSc
 
 from . import checkpoint as ckpt
 from .grid import Grid
-from .metropolis import Lattice, Metropolis
+from .metropolis import Lattice, Metropolis, Midpoint
 from .model import Blister
 from .options import InputError
 from .output import replay
@@ -49,7 +49,8 @@ class BatchEnsemble:
         h0 = Blister(grid, params).initial_height().ravel()
         self.h_start, self.h_fixed = h0.copy(), h0[~lat.free]
         self.level = noise_level(params)
-        self.scheme = Metropolis(lat, params, self.h_fixed, params["dt"])
+        kind = Midpoint if params["noise_scheme"] == "midpoint" else Metropolis
+        self.scheme = kind(lat, params, self.h_fixed, params["dt"])
         self.weights = grid.quadrature_weights().ravel()
         self.mesh = [np.broadcast_to(c, grid.owned_shape[:-1]).ravel() for c in grid.mesh()]
         times = save_times(params)

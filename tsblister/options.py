@@ -85,12 +85,14 @@ OPTIONS = (
     Option("ito_correction", "bool", True,
            "with noise, add the Ito drift (N^2/2) sum_j dA_ij/dh_j that keeps the Gibbs "
            "measure invariant (docs/noise.md)", role="model"),
-    Option("noise_scheme", "choice", "metropolis",
-           "metropolis: Metropolis-adjusted linearly implicit step, exactly Gibbs-invariant, "
-           "batched (docs/noise.md); TS schemes: implicit (frozen increment as a source in "
-           "the step) or explicit (added after it)",
-           choices=("metropolis", "implicit", "explicit"), role="stream"),
-    Option("batch", "int", 40, "metropolis: members integrated together in one batch",
+    Option("noise_scheme", "choice", "auto",
+           "batched Metropolis-adjusted steps, exactly Gibbs-invariant (docs/noise.md): "
+           "midpoint (implicit-midpoint proposal, 1D pinned only, converged in dt) or "
+           "metropolis (frozen-mobility proposal, any grid); auto: midpoint where it runs, "
+           "else metropolis; TS schemes: implicit (frozen increment as a source in the step) "
+           "or explicit (added after it)",
+           choices=("auto", "midpoint", "metropolis", "implicit", "explicit"), role="stream"),
+    Option("batch", "int", 40, "midpoint and metropolis: members integrated together in one batch",
            check=(lambda v: v >= 1, "must be >= 1"), role="stream"),
     Option("noise_dt", "real", 0.0,
            "interval of the Brownian path's coarsest level (0: -blister_dt); -blister_dt = "
@@ -186,6 +188,9 @@ def read_options(database):
         if opt.check is not None and not opt.check[0](value):
             raise InputError(f"{opt.flag}: {opt.check[1]} (got {value})")
         values[opt.name] = value
+    if values["noise_scheme"] == "auto":
+        one_to_one = values["dim"] == 1 and values["bc"] == "pinned"  # metropolis.Midpoint
+        values["noise_scheme"] = "midpoint" if one_to_one else "metropolis"
     return values
 
 

@@ -39,7 +39,7 @@ from matplotlib.colors import LogNorm, TwoSlopeNorm  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
-from .theory import EXPONENTS, fit_power_law  # noqa: E402
+from .theory import EXPONENTS, ensemble_exponent, fit_power_law  # noqa: E402
 
 PROG = "tsblister.plot"
 T_FIG2 = 1.4e-4  # the paper's 2D figure time
@@ -84,6 +84,8 @@ class Run:
     X: np.ndarray
     R_sem: np.ndarray  # NaN for a single run
     H_sem: np.ndarray
+    R_all: np.ndarray  # [M, times] per realization (one row for a single run)
+    H_all: np.ndarray
     snap_t: np.ndarray
     snap_h: np.ndarray  # first realization
     h_mean: np.ndarray  # ensemble mean (= snap_h for a single run)
@@ -150,6 +152,8 @@ def load_run(path):
             nan = np.full(nt, np.nan)
             R_sem = np.asarray(ens["R_sem"][:nt], float) if M > 1 else nan
             H_sem = np.asarray(ens["H_sem"][:nt], float) if M > 1 else nan
+            every = {k: np.asarray(ens[k][:, :nt], float) if M > 1 else rows[k][None, :]
+                     for k in ("R", "H")}
             s = f["snapshots"]
             ns = min(s["t"].shape[0], s["h"].shape[0])
             snap_t = np.asarray(s["t"][:ns], float)
@@ -159,7 +163,8 @@ def load_run(path):
             run = Run(
                 path=path, N=float(par["N"]), dim=int(par["dim"]), eps=float(par["eps"]),
                 M=M, status=_attr(f, "status"), t=t, R=rows["R"], H=rows["H"],
-                X=rows["X"], R_sem=R_sem, H_sem=H_sem, snap_t=snap_t,
+                X=rows["X"], R_sem=R_sem, H_sem=H_sem, R_all=every["R"], H_all=every["H"],
+                snap_t=snap_t,
                 snap_h=snap_h, h_mean=h_mean, x=np.asarray(g["x"][...], float),
                 y=np.asarray(g["y"][...], float) if "y" in g else np.empty(0))
     except PlotInputError:
@@ -648,7 +653,8 @@ def fit_window(run, fit_1d, fit_2d):
 
 
 def exponent_rows(camp, fit_1d, fit_2d):
-    """One dict per file: fitted exponents of R and H with standard errors, and theory."""
+    """One dict per file: fitted exponents of R and H with standard errors (least squares for
+    a single run, the jackknife over the realizations for an ensemble), and theory."""
     rows = []
     for run in camp.runs():
         lo, hi = fit_window(run, fit_1d, fit_2d)
@@ -657,7 +663,10 @@ def exponent_rows(camp, fit_1d, fit_2d):
             theory = {reg: EXPONENTS[(run.dim, reg)][k] for reg in ("deterministic",
                                                                     "stochastic")}
             try:
-                b, se = fit_power_law(run.t, getattr(run, name), lo, hi)
+                if run.M > 1:
+                    b, se = ensemble_exponent(run.t, getattr(run, f"{name}_all"), lo, hi)
+                else:
+                    b, se = fit_power_law(run.t, getattr(run, name), lo, hi)
             except ValueError as err:
                 row[name] = (None, None, theory, str(err))
                 continue
@@ -719,7 +728,8 @@ def _exp_cells(entry):
 def format_table(rows, cross, factor=1.1):
     """The markdown tables: exponents per file, then the 1D crossover."""
     lines = [
-        "## Fitted exponents, y ~ t^b (least squares in log-log; ± 1 SE, 95% = ± 1.96 SE)",
+        "## Fitted exponents, y ~ t^b (least squares in log-log; ± 1 SE: the fit's for a single "
+        "run, the jackknife over the realizations for an ensemble; 95% = ± 1.96 SE)",
         "",
         "| file | dim | N | M | status | fit window | b_R ± SE | b_R 95% | R theory det / "
         "stoch | R theory in 95% | b_H ± SE | b_H 95% | H theory det / stoch | H theory in 95% |",

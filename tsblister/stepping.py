@@ -73,7 +73,7 @@ def make_ts(problem, params):
         if params["noise_dt"] and abs(params["noise_dt"] - params["dt"]) > 1e-12 * params["dt"]:
             raise InputError(f"-blister_noise_dt {params['noise_dt']:g}: the TS noise schemes "
                              "draw one increment per -blister_dt; Brownian-bridge levels need "
-                             "-blister_noise_scheme metropolis")
+                             "-blister_noise_scheme metropolis or midpoint")
     ts.setIFunction(problem.ifunction, da.createGlobalVec())
     ts.setTime(0.0)
     ts.setTimeStep(params["dt"])
@@ -231,6 +231,12 @@ class NewtonTest:
         if not np.isfinite(fnorm):
             return R.DIVERGED_FUNCTION_NANORINF
         if it == 0:
+            ksp = snes.getKSP()
+            if ksp.getConvergedReason() < 0:
+                # The last linear solve failed, so Newton failed; a preconditioner lagged
+                # over steps (-snes_lag_preconditioner_persists) would fail the retry the
+                # same way: rebuild it from this solve's first Jacobian.
+                ksp.getPC().reset()
             return R.CONVERGED_FNORM_ABS if fnorm <= atol else R.ITERATING
         if fnorm <= atol:
             return R.CONVERGED_FNORM_ABS

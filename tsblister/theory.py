@@ -57,6 +57,20 @@ def fit_power_law(t, y, t_min=None, t_max=None):
     return float(coef[0]), float(math.sqrt(cov[0, 0]))
 
 
+def ensemble_exponent(t, Y, t_min=None, t_max=None):
+    """Exponent of the ensemble mean of Y [realizations, times] ~ t^b over [t_min, t_max],
+    with its standard error by the jackknife over the independent realizations (the
+    least-squares error of the mean curve's fit says nothing of the ensemble's noise)."""
+    Y = np.asarray(Y, float)
+    b, _ = fit_power_law(t, Y.mean(axis=0), t_min, t_max)
+    m = len(Y)
+    if m < 2:
+        raise ValueError("the jackknife needs at least 2 realizations")
+    leave = np.array([fit_power_law(t, (Y.sum(axis=0) - Y[i]) / (m - 1), t_min, t_max)[0]
+                      for i in range(m)])
+    return b, float(np.sqrt((m - 1) / m * np.sum((leave - leave.mean()) ** 2)))
+
+
 def discrete_laplacian_symbol(k, spacing):
     """lambda(k) = sum_j (4/dx_j^2) sin^2(k_j dx_j/2): the compact Laplacian's -symbol."""
     return sum(4.0 / dx ** 2 * np.sin(kj * dx / 2) ** 2 for kj, dx in zip(k, spacing))
@@ -175,6 +189,47 @@ def gibbs_comparison(films, reference, spacing, bins=6):
     below_sim = np.array([(films.reshape(R, -1) < q).mean(axis=1) for q in levels]).T
     below_ref = np.array([(pooled < q).mean(axis=1) for q in levels]).T
     out.update(_z(below_sim, below_ref, "fraction_below"))
+    return out
+
+
+def pinned_gibbs_modes(nodes, dx, N):
+    """The Gibbs Gaussian of a 1D film pinned to h = 1 at both ends (psi = 0 there), on the
+    plane of the interior's mass: E = dx sum (lap h)^2/2 over the interior is the quadratic
+    form of L = dx lap^2. Returns (modes [interior, interior - 1] orthonormal on that plane,
+    their exact variances kT/lambda)."""
+    n = nodes - 2
+    lap = (np.diag(np.full(n, -2.0)) + np.diag(np.ones(n - 1), 1) + np.diag(np.ones(n - 1), -1))
+    L = dx * (lap / dx ** 2) @ (lap / dx ** 2)
+    q, _ = np.linalg.qr(np.hstack([np.ones((n, 1)), np.eye(n)[:, :-1]]))
+    plane = q[:, 1:]
+    lam, V = np.linalg.eigh(plane.T @ L @ plane)
+    return plane @ V, 0.5 * N ** 2 / lam
+
+
+def pinned_gibbs_samples(nodes, dx, N, count, rng):
+    """Independent interior films [count, nodes - 2] of the pinned Gibbs measure at mean
+    height 1, conditioned on min h > 0 by rejection; (films, fraction kept)."""
+    modes, var = pinned_gibbs_modes(nodes, dx, N)
+    kept, drawn = [], 0
+    while sum(len(k) for k in kept) < count:
+        films = 1.0 + (rng.standard_normal((max(count, 64), len(var))) * np.sqrt(var)) @ modes.T
+        drawn += len(films)
+        kept.append(films[np.all(films > 0, axis=1)])
+    return np.concatenate(kept)[:count], sum(len(k) for k in kept) / drawn
+
+
+def pinned_gibbs_comparison(films, reference, modes):
+    """As gibbs_comparison for a pinned 1D film: films [realizations, times, interior], the
+    variance of each mode of pinned_gibbs_modes and the fraction of h below the reference's
+    QUANTILES, each against the exact reference samples."""
+    films, reference = np.asarray(films, float), np.asarray(reference, float)
+    R = films.shape[0]
+    sim = np.mean(((films - 1.0) @ modes) ** 2, axis=1)
+    out = _z(sim, ((reference - 1.0) @ modes) ** 2, "S")
+    levels = np.quantile(reference, QUANTILES)
+    out["quantile"] = levels
+    out.update(_z(np.array([(films.reshape(R, -1) < q).mean(axis=1) for q in levels]).T,
+                  np.array([(reference < q).mean(axis=1) for q in levels]).T, "fraction_below"))
     return out
 
 

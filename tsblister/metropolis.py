@@ -348,12 +348,15 @@ class Metropolis:
         """Face normals of the Brownian path, auxiliary normals and the acceptance uniform
         of sub-interval `position` of level `level` of noise interval `interval`, per
         member."""
-        lat = self.lat
-        xi = face_normals(self.seed, realizations, interval, level, position, lat.lo,
-                          lat.component, self._path)
-        zeta = auxiliary_normals(self.seed, realizations, interval, level, position,
+        xi = face_normals(self.seed, realizations, interval, level, position, self.lat.lo,
+                          self.lat.component, self._path)
+        return (xi, self.auxiliary(realizations, interval, level, position),
+                uniforms(self.seed, realizations, interval, level, position))
+
+    def auxiliary(self, realizations, interval, level, position):
+        """The auxiliary normals zeta of the proposal's O(dt) noise term (rows of Y)."""
+        return auxiliary_normals(self.seed, realizations, interval, level, position,
                                  self.Y.shape[0])
-        return xi, zeta, uniforms(self.seed, realizations, interval, level, position)
 
 
 class BandedLU:
@@ -462,20 +465,21 @@ class Midpoint(Metropolis):
         if not np.all(hb > 0.0):
             raise FloatingPointError("midpoint at h <= 0")
         a, b = hb[:, lat.lo_free], hb[:, lat.hi_free]
+        m_a, m_b = self.m_a(a, b), self.m_b(a, b)  # for the Ito term and the Jacobian
         D = self.m(a, b) / lat.dV
         g = _mul(lat.G, self.energy_gradient(hb))
         r = w + dt * D * g
         if self.ito:
-            r = r - 0.5 * dt * kT * (self.m_b(a, b) - self.m_a(a, b)) / (lat.dx * lat.dV)
+            r = r - 0.5 * dt * kT * (m_b - m_a) / (lat.dx * lat.dV)
         u = 1.0 / np.sqrt(2.0 * kT * dt * D)
-        return u * r, (hb, a, b, D, g, r, u)
+        return u * r, (hb, a, b, m_a, m_b, D, g, r, u)
 
     def jacobian(self, parts):
         """Band entries of d xi/dw = diag(u) + (d xi/dhb) G^T/2."""
-        hb, a, b, D, g, r, u = parts
+        hb, a, b, m_a, m_b, D, g, r, u = parts
         lat, dt = self.lat, self.dt
         c = u * (dt * g - 0.5 * r / D) / lat.dV
-        lo, hi = c * self.m_a(a, b), c * self.m_b(a, b)
+        lo, hi = c * m_a, c * m_b
         if self.ito:
             s = 0.5 * dt * self.kT * u / (lat.dx * lat.dV)
             lo, hi = lo + s * self.s_a(a, b), hi + s * self.s_b(a, b)
@@ -542,9 +546,6 @@ class Midpoint(Metropolis):
         return (np.where(accept[:, None], y, h), {"E": np.where(accept, E, lin["E"])}, accept,
                 positive)
 
-    def inputs(self, realizations, interval, level, position):
-        """Face normals of the Brownian path and the acceptance uniform (no auxiliary
-        normals)."""
-        xi = face_normals(self.seed, realizations, interval, level, position, self.lat.lo,
-                          self.lat.component, self._path)
-        return xi, None, uniforms(self.seed, realizations, interval, level, position)
+    def auxiliary(self, realizations, interval, level, position):
+        """None: the midpoint proposal has no auxiliary noise."""
+        return None

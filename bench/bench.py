@@ -27,16 +27,14 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-sys.path.insert(0, str(ROOT / "bench"))
-import scipy_reference  # noqa: E402
 
 STACKS = {
-    "LU (fd coloring)": ["-options_file", "options/stack_lu.opts", "-blister_jacobian", "fd"],
+    "default": [],
     "LU": ["-options_file", "options/stack_lu.opts"],
     "lagged LU + GMRES": ["-options_file", "options/stack_lagged_lu.opts"],
     "MG (Galerkin)": ["-options_file", "options/stack_mg.opts"],
-    "pyamg SA + GMRES": ["-options_file", "options/stack_pyamg.opts"],
 }
+STEP_STACKS = {1: ["default", "MG (Galerkin)"], 2: list(STACKS)}
 # Noisy step: N = 8 in 1D, N = 1 in 2D, at a fixed dt that keeps the relative noise of the
 # eps film modest on every grid; steps measured after one warm-up step.
 NOISY = {1: dict(N=8, dt=1e-8), 2: dict(N=1, dt=1e-9)}
@@ -71,7 +69,8 @@ def noisy_args(dim, n, steps):
     args = ["-options_file", model, "-da_grid_x", n, "-blister_realizations", 1,
             "-blister_N", noise["N"], "-blister_dt", noise["dt"],
             "-blister_t_end", (steps + 1) * noise["dt"], "-blister_save", "linear",
-            "-blister_nsave", 1, "-blister_snapshot_every", 0]
+            "-blister_nsave", 1, "-blister_snapshot_every", 0,
+            "-blister_noise_scheme", "implicit", "-blister_noise_dt", 0]  # the TS scheme
     if dim == 2:
         args += ["-da_grid_y", n, "-ts_type", "theta", "-ts_theta_theta", 0.5,
                  "-ts_adapt_type", "none"]
@@ -93,9 +92,11 @@ def section_steps(grids, steps, timeout):
                   "| grid, stack | ms per step | Newton per step | Krylov per step | "
                   "failed solves | peak MB |", "|---|---|---|---|---|---|"]
         failed = {}  # a stack that failed on a grid is not tried on the finer ones
+        cost = {}
         for n in grids[dim]:
             label = f"{n}" if dim == 1 else f"{n}^2"
-            for name, stack in STACKS.items():
+            for name in STEP_STACKS[dim]:
+                stack = STACKS[name]
                 if name in failed:
                     res = {"error": f"not run: failed on {failed[name]}"}
                 else:
@@ -104,44 +105,86 @@ def section_steps(grids, steps, timeout):
                         failed[name] = label
                 lines.append(fmt_case(f"{label}, {name}", res))
                 print(lines[-1], flush=True)
+                cost[name, n] = res.get("ms_per_step")
+        lines.append("")
+        lo, hi = grids[dim][1 if dim == 2 and len(grids[dim]) > 2 else 0], grids[dim][-1]
+        for name in STEP_STACKS[dim]:
+            if hi > lo and cost.get((name, lo)) and cost.get((name, hi)):
+                rate = np.log(cost[name, hi] / cost[name, lo]) / (dim * np.log(hi / lo))
+                lines.append(f"- {name}: cost per step grows as (unknowns)^{rate:.2f} from "
+                             f"{lo} to {hi} nodes per side.")
+                print(lines[-1], flush=True)
         lines.append("")
     return lines
 
 
-def deterministic_run(args, timeout=1800):
-    """A whole deterministic run through bench/case.py: (t, H, solve seconds, process seconds)."""
+def deterministic_run(args, ranks=1, timeout=900):
+    """A whole deterministic run through bench/case.py: its JSON result with the process's
+    wall time added, or {'error': why}."""
     start = time.perf_counter()
-    res = run_case(args, warm=0, timeout=timeout)
-    if "error" in res:
-        raise RuntimeError(f"{args}: {res['error']}")
-    return (np.array(res["t_saved"]), np.array(res["H_saved"]), res["solve_s"],
-            time.perf_counter() - start)
+    res = run_case(args, ranks=ranks, warm=0, timeout=timeout)
+    res["process_s"] = time.perf_counter() - start
+    return res
 
 
-def section_scipy(quick):
+def scipy_run(shape, t_eval, timeout):
+    """bench/scipy_reference.py in its own process: {'H', 'solve_s', 'process_s'} or
+    {'error': why} (time or memory limit)."""
+    start = time.perf_counter()
+    try:
+        r = subprocess.run([sys.executable, str(ROOT / "bench/scipy_reference.py"),
+                            json.dumps({"shape": shape, "t_eval": list(t_eval)})],
+                           capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"error": f"time limit {timeout:.0f} s"}
+    if r.returncode:
+        last = (r.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"error": f"exit {r.returncode}: {last[:80]}"}
+    res = json.loads(r.stdout)
+    res["process_s"] = time.perf_counter() - start
+    return res
+
+
+def _seconds(res):
+    return res["error"] if "error" in res else f"{res['solve_s']:.3g} ({res['process_s']:.3g})"
+
+
+def section_scipy(quick, timeout):
+    model2 = ["-options_file", "options/n0_2d.opts"]
     cases = [("1D 201, to t = 1", ["-options_file", "options/n0.opts", "-blister_t_end", 1.0],
-              (201,)),
-             ("2D 81^2, to t = 1e-2", ["-options_file", "options/n0_2d.opts"], (81, 81))]
+              (201,))]
+    cases += [(f"2D {n}^2, to t = 1e-2", model2 + ["-da_grid_x", n, "-da_grid_y", n], (n, n))
+              for n in (81, 161, 321)]
     if quick:
         cases = [("1D 101, to t = 1e-3", ["-options_file", "options/n0.opts", "-da_grid_x", 101,
-                                          "-blister_t_end", 1e-3], (101,))]
+                                          "-blister_t_end", 1e-3], (101,)),
+                 ("2D 41^2, to t = 1e-4", model2 + ["-da_grid_x", 41, "-da_grid_y", 41,
+                                                    "-blister_t_end", 1e-4], (41, 41))]
     lines = ["### Deterministic runs against SciPy (same grid, initial condition, rtol 1e-4, "
-             "atol 1e-6; tsblister: adaptive BDF2, SciPy: its variable-order BDF; time of the "
-             "solve, and of the whole process with Python and PETSc start-up)", "",
-             "| case, solver | tsblister solve s (whole process) | SciPy s | SciPy / tsblister "
-             "| max rel. diff. of H(t) |", "|---|---|---|---|---|"]
+             "atol 1e-6; tsblister: its default solvers, adaptive BDF3; SciPy: "
+             "solve_ivp(method=\"BDF\") on the h-only form with the Jacobian's sparsity, 1 "
+             "core; seconds of the solve (of the whole process, with Python start-up and "
+             "imports))", "",
+             "| case | tsblister 1 rank | tsblister 2 ranks | SciPy | SciPy / tsblister, "
+             "1 rank: solve (process) | SciPy / tsblister 2 ranks: solve (process) | max rel. "
+             "diff. of H(t), 1 rank / 2 ranks |", "|---|---|---|---|---|---|---|"]
     for name, args, shape in cases:
-        names = ["LU"] + (["lagged LU + GMRES", "MG (Galerkin)"] if len(shape) == 2 else [])
-        stacks = {name: STACKS[name] for name in names}
-        Hs = None
-        for stack, extra in stacks.items():
-            t, H, wall, process = deterministic_run(args + extra)
-            if Hs is None:  # the save times are the same for every stack
-                Hs, scipy_wall = scipy_reference.solve(shape, t[-1], t)
-            diff = float(np.max(np.abs(H / Hs - 1)))
-            lines.append(f"| {name}, {stack} | {wall:.3g} ({process:.3g}) | {scipy_wall:.3g} | "
-                         f"{scipy_wall / wall:.2f} | {diff:.1e} |")
-            print(lines[-1], flush=True)
+        runs = [deterministic_run(args, ranks, timeout) for ranks in (1, 2)]
+        t_eval = next((r["t_saved"] for r in runs if "error" not in r), None)
+        ref = (scipy_run(shape, t_eval, timeout) if t_eval is not None
+               else {"error": "not run: tsblister failed"})
+        ratios, diffs = [], []
+        for r in runs:
+            if "error" in r or "error" in ref:
+                ratios.append("")
+                diffs.append("")
+                continue
+            ratios.append(f"{ref['solve_s'] / r['solve_s']:.2f} "
+                          f"({ref['process_s'] / r['process_s']:.2f})")
+            diffs.append(f"{np.max(np.abs(np.array(r['H_saved']) / ref['H'] - 1)):.1e}")
+        lines.append(f"| {name} | {_seconds(runs[0])} | {_seconds(runs[1])} | {_seconds(ref)} | "
+                     f"{ratios[0]} | {ratios[1]} | {' / '.join(diffs)} |")
+        print(lines[-1], flush=True)
     lines.append("")
     return lines
 
@@ -150,9 +193,7 @@ def section_ranks(quick, timeout):
     n, steps = (41, 3) if quick else (161, 5)
     lines = [f"### 2D {n}^2 noisy step (N = 1, dt = 1e-9): 1 rank against 2 ranks", "",
              "| stack | 1 rank ms/step | 2 ranks ms/step | speed-up |", "|---|---|---|---|"]
-    stacks = {"LU (2 ranks: PCREDUNDANT)": ["-ksp_type", "preonly", "-pc_type", "redundant",
-                                             "-redundant_pc_type", "lu"],
-              "ASM + LU blocks": ["-options_file", "options/stack_asm.opts"],
+    stacks = {"default (1 rank: kept LU; 2 ranks: kept ASM + LU blocks)": [],
               "MG (Galerkin)": STACKS["MG (Galerkin)"]}
     for name, extra in stacks.items():
         one = run_case(noisy_args(2, n, steps) + extra, timeout=timeout)
@@ -182,7 +223,7 @@ def main(argv=None):
             f"({platform.processor() or platform.machine()}), Python {platform.python_version()}.",
             ""]
     print("\n".join(head), flush=True)
-    body = (section_steps(grids, steps, a.timeout) + section_scipy(a.quick)
+    body = (section_steps(grids, steps, a.timeout) + section_scipy(a.quick, 3 * a.timeout)
             + section_ranks(a.quick, a.timeout))
     total = f"Benchmark wall time: {time.perf_counter() - started:.0f} s."
     print(total)

@@ -6,6 +6,8 @@ inward neighbour. Vectorized numpy right-hand side; `solve_ivp(method="BDF")` wi
 Jacobian's sparsity, so that SciPy builds it from grouped finite differences.
 """
 
+import json
+import sys
 import time
 
 import numpy as np
@@ -86,3 +88,11 @@ def solve(shape, t_end, t_eval, rtol=1e-4, atol=1e-6, L=1.0, eps=0.01):
     if not sol.success:
         raise RuntimeError(sol.message)
     return sol.y.max(axis=0), wall
+
+
+if __name__ == "__main__":
+    # python bench/scipy_reference.py '{"shape": [81, 81], "t_eval": [...]}': one JSON line.
+    case = json.loads(sys.argv[1])
+    t_eval = case["t_eval"]
+    H, wall = solve(tuple(case["shape"]), t_eval[-1], t_eval)
+    print(json.dumps({"H": [float(v) for v in H], "solve_s": wall}))

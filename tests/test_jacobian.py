@@ -180,9 +180,32 @@ def test_wrong_derivative_is_caught(petsc_options, monkeypatch, dim, wrong):
     assert compare(model, U) > 2.0
 
 
+@pytest.mark.parametrize("bc", ["pinned", "periodic"])
+def test_block_matrix_has_the_aij_entries(petsc_options, bc):
+    """2D assembles 3 x 3 node blocks (BAIJ, by default) through block CSR; the same
+    entries as the COO assembly of AIJ, to round-off."""
+    model = build(petsc_options, 2, bc, "entropy", vdw=2.0, N=8)
+    U = with_noise(model, state(model, "noisy"))
+    assert AnalyticJacobian(model).matrix.getType() == "seqbaij"
+    blocked = analytic(model, U, SHIFT)
+    model.grid.da.setMatType("aij")
+    plain = analytic(model, U, SHIFT)
+    assert np.abs(blocked - plain).max() <= 1e-14 * np.abs(plain).max()
+
+
+def test_padded_ghosts_are_numpy_edge_padding(petsc_options):
+    model = build(petsc_options, 2, "pinned", "entropy")
+    U = state(model, "noisy")
+    local = model.grid.da.createLocalVec()
+    model.grid.da.globalToLocal(U, local)
+    expected = np.pad(local.getArray().reshape(model.grid.local_shape), model.grid.pad, "edge")
+    assert np.array_equal(model.grid.ghosted(U, local), expected)
+
+
 # ----- through the command line -----
 RATIO = re.compile(r"\|\|J - Jfd\|\|_F/\|\|J\|\|_F = ([0-9.eE+-]+)")
-TEST = ["-blister_jacobian", "analytic", "-blister_quiet", "-snes_test_jacobian",
+TEST = ["-blister_jacobian", "analytic", "-blister_pc_rebuild_its", 0, "-blister_quiet",
+        "-snes_test_jacobian",
         "-mat_fd_type", "ds"]
 
 

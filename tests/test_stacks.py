@@ -26,12 +26,15 @@ def final_heights(tmp_path, name, args, ranks=1):
 @pytest.mark.parametrize("model, stack, ranks", [
     pytest.param(model, stack, ranks, marks=[pytest.mark.mpi] if ranks > 1 else [])
     for model in ("1D", "2D")
-    for stack, ranks in (("lagged_lu", 1), ("mg", 1), ("asm", 2), ("mg", 2))])
+    for stack, ranks in (("lagged_lu", 1), ("mg", 1), ("asm", 2), ("mg", 2), ("default", 1),
+                         ("default", 2))])
 def test_stack_gives_the_lu_solution(tmp_path, model, stack, ranks):
+    """"default" is the code's own stack: in 2D GMRES with a kept LU (ASM on 2 ranks) of the
+    BAIJ Jacobian, rebuilt after slow solves."""
     args = MODEL_1D if model == "1D" else MODEL_2D
     reference = final_heights(tmp_path, "lu", args + ["-options_file", "options/stack_lu.opts"])
-    h = final_heights(tmp_path, stack, args + ["-options_file", f"options/stack_{stack}.opts"],
-                      ranks=ranks)
+    extra = [] if stack == "default" else ["-options_file", f"options/stack_{stack}.opts"]
+    h = final_heights(tmp_path, stack, args + extra, ranks=ranks)
     assert np.abs(h - reference).max() < 1e-6 * np.abs(reference).max()
 
 
@@ -103,3 +106,34 @@ def test_a_failed_linear_solve_rebuilds_the_lagged_preconditioner(tmp_path):
     assert r.returncode == 0, r.stderr
     with h5py.File(out, "r") as f:
         assert f["interventions/snes_failures"][-1] > 0  # the path still meets the failure
+
+
+def test_the_kept_preconditioner_is_rebuilt_after_slow_solves_only(petsc_options):
+    """The 2D default keeps the preconditioner's matrix over Newton iterations and steps
+    and refreshes it only after a linear solve of more than REBUILD_ITS iterations: fewer
+    factorizations than Jacobians, and no solve much slower than the threshold."""
+    from petsc4py import PETSc
+
+    from tsblister.options import read_options
+    from tsblister.simulation import Simulation
+    from tsblister.stepping import REBUILD_ITS
+
+    petsc_options(da_grid_x=17, da_grid_y=17)
+    sim = Simulation(PETSc.COMM_SELF, read_options({"blister_dim": "2", "blister_t_end": "1e-6",
+                                                    "blister_quiet": "1"}))
+    jac = sim.ts.getIJacobian()[2][0]
+    its = []
+    sim.ts.getSNES().getKSP().setMonitor(lambda ksp, it, rnorm: its.append(it) if it else None)
+    sim.run(progress=False)
+    newton = sim.ts.getSNESIterations()
+    assert sim.ts.getStepNumber() > 10 and 0 < jac.refreshed < newton / 2
+    assert sim.ts.getKSPIterations() <= (REBUILD_ITS + 1) * newton
+
+
+@pytest.mark.parametrize("args, message", [
+    (["-ksp_type", "preonly", "-pc_type", "lu", "-blister_pc_rebuild_its", 4], "preonly"),
+    (["-blister_jacobian", "fd", "-blister_pc_rebuild_its", 4], "analytic")])
+def test_a_kept_preconditioner_refuses_what_it_cannot_run(args, message):
+    r = run_cli("-options_file", "options/n0_2d.opts", "-da_grid_x", 9, "-da_grid_y", 9,
+                "-blister_t_end", 1e-8, "-blister_quiet", *args)
+    assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -14,6 +14,7 @@ from .options import InputError
 H, PSI, P = 0, 1, 2
 FIELDS = ("h", "psi", "p")
 MIN_NODES = 5
+BLOCK_PCS = ("lu", "asm", "bjacobi", "redundant", "ilu", "none")  # 2D default: BAIJ
 
 
 class Grid:
@@ -26,6 +27,13 @@ class Grid:
                                  comm=comm, setup=False)
         da.setOptionsPrefix("")
         da.setFromOptions()
+        opts = PETSc.Options()
+        if (dim == 2 and not opts.hasName("dm_mat_type")
+                and opts.getString("pc_type", "lu") in BLOCK_PCS):
+            # 3 x 3 node blocks: PETSc's LU factors and solves them about twice as fast as
+            # AIJ (docs/performance.md). 1D DMDAs have no BAIJ matrices, and Galerkin
+            # multigrid (PtAP) and the pyamg PC need AIJ.
+            da.setMatType(PETSc.Mat.Type.BAIJ)
         sizes = tuple(int(n) for n in da.getSizes())
         for axis, n in zip("xy", sizes):
             if n < MIN_NODES:
@@ -49,6 +57,7 @@ class Grid:
             pad.append((1 - (s - gs), 1 - (ge - e)))
         self.pad = tuple(pad) + ((0, 0),)
         self.needs_pad = any(a or b for a, b in pad)
+        self._padded = {}
         self.coordinates = [(-L + np.arange(s, e) * dx) for (s, e), dx in zip(ranges, self.spacing)]
         self.boundary_slabs = self._boundary_slabs()
         self.closed_faces = self._closed_faces()
@@ -62,7 +71,26 @@ class Grid:
         """Scatter `vec` into the local Vec and return the block with one ghost layer."""
         self.da.globalToLocal(vec, local)
         a = local.getArray(readonly=True).reshape(self.local_shape)
-        return np.pad(a, self.pad, mode="edge") if self.needs_pad else a
+        if not self.needs_pad:
+            return a
+        # np.pad(a, self.pad, mode="edge") into one buffer per local Vec (np.pad costs
+        # more than the 1D residual): the result is overwritten by the next call with the
+        # same `local`, as the unpadded view is.
+        out = self._padded.get(local.handle)
+        if out is None:
+            out = self._padded[local.handle] = np.empty(
+                tuple(n + lo + hi for n, (lo, hi) in zip(a.shape, self.pad)))
+        inner = tuple(slice(lo, lo + n) for n, (lo, _) in zip(a.shape, self.pad))
+        out[inner] = a
+        for axis, (lo, hi) in enumerate(self.pad[:-1]):
+            edge = [slice(None)] * out.ndim
+            if lo:
+                edge[axis] = 0
+                out[tuple(edge)] = out[tuple(edge[:axis] + [1] + edge[axis + 1:])]
+            if hi:
+                edge[axis] = -1
+                out[tuple(edge)] = out[tuple(edge[:axis] + [-2] + edge[axis + 1:])]
+        return out
 
     def mesh(self):
         """Coordinates of the owned nodes, broadcastable to ([ny,] nx)."""

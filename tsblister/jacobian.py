@@ -71,10 +71,12 @@ def _shifted(a, axis, offset):
 
 
 class AnalyticJacobian:
-    """TS IJacobian callback with its matrix (`matrix`, from the DMDA, COO-preallocated)."""
+    """TS IJacobian callback with its matrix (`matrix`, from the DMDA: AIJ filled by COO,
+    BAIJ by block CSR)."""
 
-    def __init__(self, problem):
+    def __init__(self, problem, rebuild_its=0):
         self.problem = problem
+        self.rebuild_its, self.refreshed, self.fresh_its = rebuild_its, 0, None
         self.grid = g = problem.grid
         self.dim = g.dim
         self.m, self.m_a, self.m_b = mobility_derivatives(problem.params["mobility"])
@@ -210,31 +212,75 @@ class AnalyticJacobian:
         self.rows = np.concatenate(rows).astype(PETSc.IntType)
         self.cols = np.concatenate(cols).astype(PETSc.IntType)
         self.matrix = self.grid.da.createMat()
-        self.matrix.setPreallocationCOOLocal(self.rows.copy(), self.cols.copy())
+        self.blocked = "baij" in self.matrix.getType()
+        if self.blocked:
+            self._block_pattern()
+        else:
+            self.matrix.setPreallocationCOOLocal(self.rows.copy(), self.cols.copy())
         self.matrix.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+
+    def _block_pattern(self):
+        """-dm_mat_type baij (2D): the COO entries as 3 x 3 node blocks in local block CSR;
+        `slot` sends every entry to its place in the values (block after block, each row
+        major) of Mat.setValuesBlockedLocalCSR. BAIJ factors and solves about twice as
+        fast as AIJ (docs/performance.md)."""
+        nodes = self.node.max() + 1
+        blocks, block = np.unique((self.rows // 3) * nodes + self.cols // 3,
+                                  return_inverse=True)
+        counts = np.bincount(blocks // nodes, minlength=nodes)
+        self.csr_i = np.concatenate(([0], np.cumsum(counts))).astype(PETSc.IntType)
+        self.csr_j = (blocks % nodes).astype(PETSc.IntType)
+        real = self.rows.size - self.zeros.size  # the explicit zeros come last
+        self.slot = (9 * block + 3 * (self.rows % 3) + self.cols % 3)[:real]
+        self.nvalues = 9 * blocks.size
 
     def values(self, gu, shift):
         """The COO values at the ghosted (padded) state gu, in the order of the pattern."""
         out = []
         for (_, rn, _, _, _, v), idx in zip(self._blocks(gu, shift), self.keep):
-            out.append(np.broadcast_to(v, rn.shape).ravel()[idx])
+            if np.ndim(v) == 0:
+                out.append(np.full(idx.size, v))
+            else:
+                out.append(np.broadcast_to(v, rn.shape).ravel()[idx])
         out.append(self.zeros)
         return np.concatenate(out)
 
     def assemble(self, U, shift, mat):
         """Write J(U) + shift dF/dUdot into `mat` (a matrix of this pattern)."""
         gu = self.grid.ghosted(U, self.local)
-        mat.setValuesCOO(self.values(gu, shift), addv=PETSc.InsertMode.INSERT_VALUES)
+        values = self.values(gu, shift)
+        if self.blocked:
+            blocks = np.bincount(self.slot, values[:self.slot.size], self.nvalues)
+            mat.setValuesBlockedLocalCSR(self.csr_i, self.csr_j, blocks)
+            mat.assemble()
+        else:
+            mat.setValuesCOO(values, addv=PETSc.InsertMode.INSERT_VALUES)
 
     def __call__(self, ts, t, U, Udot, shift, J, Pmat):
-        """TS IJacobian callback."""
-        self.assemble(U, shift, Pmat)
-        if J.handle != Pmat.handle:
-            J.assemble()
+        """TS IJacobian callback. With a separate preconditioner matrix (-blister_pc_rebuild_its)
+        J is assembled every time and copied into Pmat only after a linear solve that failed
+        or took rebuild_its iterations more than the first solve after the last copy (an
+        inexact PC such as ASM needs several from the start): PCSetUp rebuilds nothing while
+        Pmat is unchanged."""
+        self.assemble(U, shift, J)
+        if J.handle == Pmat.handle:
+            return
+        ksp = ts.getSNES().getKSP()
+        its = ksp.getIterationNumber()
+        if self.fresh_its is None and self.refreshed:
+            self.fresh_its = its
+        if (not self.refreshed or ksp.getConvergedReason() < 0
+                or its >= self.fresh_its + self.rebuild_its):
+            J.copy(Pmat, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+            Pmat.assemble()
+            self.refreshed += 1
+            self.fresh_its = None
 
 
-def set_analytic_jacobian(ts, problem):
-    """Give `ts` the analytic IJacobian (SNES then builds no coloring)."""
-    jac = AnalyticJacobian(problem)
-    ts.setIJacobian(jac, jac.matrix, jac.matrix)
+def set_analytic_jacobian(ts, problem, rebuild_its=0):
+    """Give `ts` the analytic IJacobian (SNES then builds no coloring); with rebuild_its > 0
+    the preconditioner gets its own matrix, refreshed after slow linear solves."""
+    jac = AnalyticJacobian(problem, rebuild_its)
+    pmat = jac.matrix.duplicate() if rebuild_its else jac.matrix
+    ts.setIJacobian(jac, jac.matrix, pmat)
     return jac

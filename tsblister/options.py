@@ -72,6 +72,13 @@ OPTIONS = (
     Option("newton_htol", "real", 1e-10,
            "Newton has converged when max |dh| <= this * max |h| (or |F| <= -snes_atol)",
            check=_positive(), role="run"),
+    Option("pc_rebuild_its", "int", -1,
+           "analytic Jacobian under a Krylov method: keep the preconditioner (its matrix and "
+           "factorization) over Newton iterations and steps, and rebuild it only after a "
+           "linear solve that failed or took this many iterations more than the first solve "
+           "after the last rebuild (0: rebuild it at every Jacobian, as "
+           "-snes_lag_preconditioner says; -1: 6 with the 2D default stacks, else 0)",
+           check=(lambda v: v >= -1, "must be >= -1"), role="run"),
     # adhesion (docs/numerics.md: sign convention)
     Option("vdw", "real", 0.0, "van der Waals strength Gamma = A L^4/(B h0^4): p += Gamma/(3 h^3)",
            check=_nonnegative(), role="model"),

@@ -3,8 +3,8 @@
 Defaults are set here and everything can be overridden from an options file
 (-ts_type, -ts_theta_theta, -ts_bdf_order, -ts_adapt_type, -snes_*, -ksp_*, -pc_*):
 
-- N = 0: TSBDF, order 2, adaptive (basic controller), error estimate on h only: the psi and p
-  entries get atol = rtol = 0, which PETSc's weighted norm skips (their scale is many
+- N = 0: TSBDF, order 3, adaptive (basic controller), error estimate on h only: the psi
+  and p entries get atol = rtol = 0, which PETSc's weighted norm skips (their scale is many
   orders above h, and they follow from h anyway).
 - N > 0: Crank-Nicolson (TSTHETA, theta 0.5) with the fixed step -blister_dt; BDF and
   adaptive steps are refused with a message. Theta steps use the end-point form.
@@ -18,9 +18,10 @@ Defaults are set here and everything can be overridden from an options file
   0: NEWTONLS also reports SNORM convergence when the line search fails with
   |dU| < stol |U|, which accepted steps with h <= 0.
 - Jacobian assembled analytically (jacobian.py; -blister_jacobian fd: finite-difference
-  coloring of the DMDA stencil, SNES colors the DM matrix). Linear solver: the stack
-  docs/performance.md found fastest (`default_linear_solver`), unless -ksp_type or
-  -pc_type say otherwise.
+  coloring of the DMDA stencil, SNES colors the DM matrix), in 3 x 3 node blocks (BAIJ) in
+  2D. Linear solver: the stack docs/performance.md found fastest (`default_linear_solver`),
+  unless -ksp_type or -pc_type say otherwise; in 2D its preconditioner is kept over Newton
+  iterations and steps (-blister_pc_rebuild_its).
 - A failed Newton solve is retried with a smaller step (TSAdapt), without limit on the
   count; the run stops when the step falls below -ts_adapt_dt_min.
 """
@@ -89,10 +90,18 @@ def make_ts(problem, params):
     # stol must be 0: NEWTONLS declares "CONVERGED_SNORM_RELATIVE" whenever the line search
     # fails (e.g. a NaN residual from h <= 0) and |dU| < stol |U|, and |U| is dominated by p.
     snes.setTolerances(stol=0.0)
-    default_linear_solver(snes.getKSP(), problem.grid, defaults)
+    if not noisy:
+        defaults.set("ts_bdf_order", str(BDF_ORDER))
+    stack = default_linear_solver(snes.getKSP(), problem.grid, defaults)
+    rebuild_its = params["pc_rebuild_its"]
+    if rebuild_its < 0:
+        rebuild_its = REBUILD_ITS if stack and params["jacobian"] == "analytic" else 0
     if params["jacobian"] == "analytic":
         from .jacobian import set_analytic_jacobian
-        set_analytic_jacobian(ts, problem)  # no coloring
+        set_analytic_jacobian(ts, problem, rebuild_its)  # no coloring
+    elif rebuild_its:
+        raise InputError(f"-blister_pc_rebuild_its {rebuild_its}: needs -blister_jacobian "
+                         "analytic")
     elif problem.grid.periodic:
         # The coloring of periodic DMDAs is only right for some node counts; coloring
         # through the assembled matrix structure is right for all.
@@ -106,6 +115,9 @@ def make_ts(problem, params):
         ts.setThetaEndpoint(True)
     if noisy:
         check_one_step(ts)
+    if rebuild_its and snes.getKSP().getType() == PETSc.KSP.Type.PREONLY:
+        raise InputError(f"-blister_pc_rebuild_its {rebuild_its}: a kept preconditioner needs "
+                         "a Krylov method (-ksp_type gmres), not preonly")
     multigrid_levels(snes.getKSP().getPC(), problem.grid)
     restrict_tolerances_to_h(ts, da)
     return ts, defaults
@@ -147,31 +159,32 @@ def multigrid_levels(pc, grid):
 
 # The stacks docs/performance.md found fastest (used unless -ksp_type or -pc_type is given):
 # 1D: LU at every Newton iteration (PCREDUNDANT on several ranks: PETSc's LU is serial);
-# 2D on 1 rank: LU lagged over Newton iterations and steps under GMRES
-# (options/stack_lagged_lu.opts; 1.9 to 2.1 times faster than LU from 41^2 to 161^2);
-# 2D on several ranks: GMRES with additive Schwarz and LU blocks (options/stack_asm.opts;
-# 2.9 times faster on 2 ranks than on 1 at 161^2, and it needs no coarsenable grid;
-# options/stack_mg.opts was faster still there when the grid halves 3 times).
-LAGGED_LU = {"ksp_type": "gmres", "ksp_rtol": "1e-8", "ksp_max_it": "100", "pc_type": "lu",
-             "snes_lag_preconditioner": "20", "snes_lag_preconditioner_persists": "1"}
-ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-8", "ksp_max_it": "200", "pc_type": "asm",
-       "pc_asm_overlap": "3", "sub_pc_type": "lu"}
+# 2D on 1 rank: GMRES preconditioned by LU of the 3 x 3 block (BAIJ) Jacobian, the factor
+# kept over Newton iterations and steps until a solve takes REBUILD_ITS iterations more than
+# the first one after the last factorization (jacobian.py); 2D on several ranks: the same
+# with additive Schwarz, LU blocks and a wide overlap (fewer iterations, so fewer rebuilds).
+REBUILD_ITS = 6
+BDF_ORDER = 3  # deterministic runs: fewer steps than 2, 4 or 5 on the 2D blister
+KEPT_LU = {"ksp_type": "gmres", "ksp_rtol": "1e-5", "ksp_max_it": "100", "pc_type": "lu"}
+ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-5", "ksp_max_it": "200", "pc_type": "asm",
+       "pc_asm_overlap": "12", "sub_pc_type": "lu"}
 
 
 def default_linear_solver(ksp, grid, defaults):
-    """The default stack of the grid's dimension and rank count (2D: through `defaults`,
-    since petsc4py cannot set the lag and sub-solver options on the objects); a given
-    -ksp_type or -pc_type replaces the whole default."""
+    """Set the default stack of the grid's dimension and rank count (2D: through
+    `defaults`, since petsc4py cannot set the sub-solver options on the objects); a given
+    -ksp_type or -pc_type replaces the whole default. True if the 2D default was set."""
     opts = PETSc.Options()
     if opts.hasName("ksp_type") or opts.hasName("pc_type"):
-        return
+        return False
     parallel = grid.da.comm.getSize() > 1
     if grid.dim == 2:
-        for key, value in (ASM if parallel else LAGGED_LU).items():
+        for key, value in (ASM if parallel else KEPT_LU).items():
             defaults.set(key, value)
-        return
+        return True
     ksp.setType(PETSc.KSP.Type.PREONLY)
     ksp.getPC().setType(PETSc.PC.Type.REDUNDANT if parallel else PETSc.PC.Type.LU)
+    return False
 
 
 def fixed_step_for_noise(defaults):

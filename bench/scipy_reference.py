@@ -94,5 +94,7 @@ if __name__ == "__main__":
     # python bench/scipy_reference.py '{"shape": [81, 81], "t_eval": [...]}': one JSON line.
     case = json.loads(sys.argv[1])
     t_eval = case["t_eval"]
-    H, wall = solve(tuple(case["shape"]), t_eval[-1], t_eval)
+    shape = tuple(case["shape"])
+    solve(shape, 1e-8, [0.0, 1e-8])  # warm-up: SciPy's lazy imports are not its solve time
+    H, wall = solve(shape, t_eval[-1], t_eval)
     print(json.dumps({"H": [float(v) for v in H], "solve_s": wall}))

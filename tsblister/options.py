@@ -70,7 +70,8 @@ OPTIONS = (
            "Newton's Jacobian: finite-difference coloring, or assembled analytic",
            choices=("fd", "analytic"), role="run"),
     Option("newton_htol", "real", 1e-10,
-           "Newton has converged when max |dh| <= this * max |h| (or |F| <= -snes_atol)",
+           "Newton has converged when the error left in h, max |dh| or from the second "
+           "update on max |dh| rate/(1 - rate), is <= this * max |h| (or |F| <= -snes_atol)",
            check=_positive(), role="run"),
     Option("pc_rebuild_its", "int", -1,
            "analytic Jacobian under a Krylov method: keep the preconditioner (its matrix and "

@@ -141,7 +141,7 @@ def multigrid_levels(pc, grid):
         if max(fits, default=1) < 2:
             raise InputError(f"-pc_type mg: {'x'.join(map(str, grid.sizes))} nodes do not "
                              "halve even once (nodes - 1 odd); use an odd node count or "
-                             "-pc_type gamg")
+                             "the default solvers")
         pc.setMGLevels(max(fits))
         return
     levels = opts.getInt("pc_mg_levels", 1)
@@ -220,7 +220,12 @@ def restrict_tolerances_to_h(ts, da):
 
 
 class NewtonTest:
-    """SNES convergence: max |dh| <= htol max |h|, or |F| <= -snes_atol.
+    """SNES convergence: the error left in h after the last update <= htol max |h|, or
+    |F| <= -snes_atol. The error is bounded by max |dh|, and from the second update on by
+    the estimate max |dh| rate/(1 - rate), rate the contraction of the last two updates
+    (Hairer and Wanner's test for simplified Newton, as in SciPy's BDF): Newton converges
+    quadratically, so an update of 1e-10 following one of 1e-6 leaves about 1e-14, and
+    the extra iteration the update test took there is saved.
 
     The residual of the h rows has a round-off floor set by p (|p| up to 10^8 on noisy
     states), so an absolute residual tolerance is either unreachable or meaningless, and a
@@ -232,6 +237,7 @@ class NewtonTest:
     def __init__(self, da, htol):
         self.da, self.htol = da, htol
         self.comm = da.comm.tompi4py()
+        self.last_update = None
 
     def _max_abs_h(self, vec):
         a = vec.getArray(readonly=True).reshape(-1, 3)[:, H]
@@ -250,10 +256,17 @@ class NewtonTest:
                 # over steps (-snes_lag_preconditioner_persists) would fail the retry the
                 # same way: rebuild it from this solve's first Jacobian.
                 ksp.getPC().reset()
+            self.last_update = None
             return R.CONVERGED_FNORM_ABS if fnorm <= atol else R.ITERATING
         if fnorm <= atol:
             return R.CONVERGED_FNORM_ABS
-        if self._max_abs_h(snes.getSolutionUpdate()) <= self.htol * self._max_abs_h(snes.getSolution()):
+        update, last = self._max_abs_h(snes.getSolutionUpdate()), self.last_update
+        self.last_update = update
+        error = update
+        if last and update < last:
+            rate = update / last
+            error = update * rate / (1.0 - rate)
+        if error <= self.htol * self._max_abs_h(snes.getSolution()):
             return R.CONVERGED_SNORM_RELATIVE
         if it >= max_it:
             return R.DIVERGED_MAX_IT

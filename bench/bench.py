@@ -1,13 +1,16 @@
 """tsblister's benchmark: prints tables and writes them to docs/performance.md.
 
-    python bench/bench.py                   # the full benchmark (19 min on 2 cores)
+    python bench/bench.py                   # the full benchmark (about 30 min on 2 cores)
     python bench/bench.py --quick --out -   # a smoke test of every part (a few minutes; stdout)
 
 1. Cost of a noisy step per grid and solver stack (1 rank): wall time per step after one
    warm-up step, Newton and Krylov iterations per step, failed Newton solves, peak memory.
+   The growth of the cost per step with the unknowns, per stack, from the second to the
+   last 2D grid (81^2 to 321^2).
 2. Deterministic runs against SciPy's solve_ivp(method="BDF", jac_sparsity=...) on the
-   same grid, initial condition and tolerances (bench/scipy_reference.py).
-3. 2D 161^2: 1 rank against 2 ranks.
+   same grid, initial condition and tolerances (bench/scipy_reference.py, in its own
+   process), tsblister on 1 and 2 ranks, with the largest relative difference of H(t).
+3. 2D 161^2 noisy step: 1 rank against 2 ranks.
 
 Each case runs in its own process (bench/case.py) with a time limit; a case that fails or
 runs out of time is reported as such in the table, not left out.

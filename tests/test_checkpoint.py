@@ -83,7 +83,7 @@ def test_sigkill_then_restart_gives_the_uninterrupted_result(tmp_path, reference
 
 
 def test_deterministic_stop_at_half_and_restart_is_bitwise(tmp_path):
-    """A run to T and a run to T/2 restarted to T: adaptive BDF2, the same bits."""
+    """A run to T and a run to T/2 restarted to T: adaptive BDF, the same bits."""
     args = ["-options_file", ROOT / "options/n0.opts", "-blister_t_end", 1e-3, "-blister_quiet",
             "-blister_checkpoint_steps", 30]
     ref, out, ck = tmp_path / "ref.h5", tmp_path / "run.h5", tmp_path / "run.ckpt"
@@ -123,9 +123,9 @@ def test_wall_clock_checkpoints_do_not_change_the_run(tmp_path, reference, model
 
 
 def test_deterministic_kill_and_restart_is_bitwise(tmp_path):
-    """Adaptive BDF2: a checkpoint restarts the history, in both runs at the same steps.
-    (With direct solves: a lagged preconditioner, the 2D default, is rebuilt by the restarted
-    run at other iterations, and the runs then agree to the linear tolerance only.)"""
+    """Adaptive BDF: a checkpoint restarts the history, in both runs at the same steps.
+    (With direct solves: a kept preconditioner, the 2D default, is rebuilt by the restarted
+    run at other iterations, and the runs then agree to the Newton tolerance only.)"""
     args = ["-options_file", ROOT / "options/n0_2d.opts", "-da_grid_x", 31, "-da_grid_y", 31,
             "-blister_t_end", 1e-3, "-blister_nsave", 10, "-blister_quiet",
             "-blister_checkpoint_steps", 10, "-options_file", ROOT / "options/stack_lu.opts"]

@@ -247,13 +247,17 @@ class Metropolis:
             S = S[np.arange(2 * lat.n).reshape(2, -1).T.ravel()]
         self.Y = (S @ lat.G.T).tocsr()
         self.YT = self.Y.T.tocsr()
-        kind = DenseCholesky if lat.periodic else BandedCholesky
+        self._factorizations()
+        self._path = {}  # the Brownian bridge's shared ancestors (noise.face_normals)
+
+    def _factorizations(self):
+        """The Cholesky structures of the frozen-mobility proposal."""
+        kind = DenseCholesky if self.lat.periodic else BandedCholesky
         self.cholesky = kind(self.Y)
         self.circulation, self.RT = None, None
-        if lat.R is not None:
-            self.RT = lat.R.T.tocsr()
+        if self.lat.R is not None:
+            self.RT = self.lat.R.T.tocsr()
             self.circulation = kind(self.RT)
-        self._path = {}  # the Brownian bridge's shared ancestors (noise.face_normals)
 
     # ----- the model on the free nodes -----
     def energy(self, h):
@@ -456,6 +460,9 @@ class Midpoint(Metropolis):
         vals = np.concatenate([scale * M.data for M, _, scale in terms])
         self.jacobian_map = sp.csr_matrix((vals, (rows, cols)), shape=(
             F * self.band.ld, 4 * F + (G.nnz if self.vdw else 0)))
+
+    def _factorizations(self):
+        """None: the midpoint proposal factors its own banded Jacobian (BandedLU)."""
 
     def noise_of(self, base, w):
         """xi_base(w), the noise that makes w the move from `base` (hb > 0), and what the

@@ -23,6 +23,7 @@ from tsblister.jacobian import AnalyticJacobian
 from tsblister.model import Blister
 from tsblister.noise import FaceNoise
 from tsblister.options import read_options
+from tsblister.stepping import block_matrices
 
 EPS = np.finfo(float).eps
 STEP = 1e-6  # relative FD step
@@ -37,6 +38,7 @@ def build(petsc_options, dim, bc, mobility, **extra):
     values = {"dim": dim, "bc": bc, "mobility": mobility, **extra}
     params = read_options({f"blister_{k}": str(v) for k, v in values.items()})
     grid = Grid(PETSc.COMM_WORLD, dim, 1.0, bc, default_nodes=nx)
+    block_matrices(grid)  # the matrix type make_ts gives: BAIJ in 2D
     return Blister(grid, params)
 
 

@@ -14,7 +14,6 @@ from .options import InputError
 H, PSI, P = 0, 1, 2
 FIELDS = ("h", "psi", "p")
 MIN_NODES = 5
-BLOCK_PCS = ("lu", "asm", "bjacobi", "redundant", "ilu", "none")  # 2D default: BAIJ
 
 
 class Grid:
@@ -27,13 +26,6 @@ class Grid:
                                  comm=comm, setup=False)
         da.setOptionsPrefix("")
         da.setFromOptions()
-        opts = PETSc.Options()
-        if (dim == 2 and not opts.hasName("dm_mat_type")
-                and opts.getString("pc_type", "lu") in BLOCK_PCS):
-            # 3 x 3 node blocks: PETSc's LU factors and solves them about twice as fast as
-            # AIJ (docs/performance.md). 1D DMDAs have no BAIJ matrices, and Galerkin
-            # multigrid (PtAP) and the pyamg PC need AIJ.
-            da.setMatType(PETSc.Mat.Type.BAIJ)
         sizes = tuple(int(n) for n in da.getSizes())
         for axis, n in zip("xy", sizes):
             if n < MIN_NODES:

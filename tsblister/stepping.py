@@ -92,6 +92,7 @@ def make_ts(problem, params):
     snes.setTolerances(stol=0.0)
     if not noisy:
         defaults.set("ts_bdf_order", str(BDF_ORDER))
+    block_matrices(problem.grid)
     stack = default_linear_solver(snes.getKSP(), problem.grid, defaults)
     rebuild_its = params["pc_rebuild_its"]
     if rebuild_its < 0:
@@ -168,6 +169,19 @@ BDF_ORDER = 3  # deterministic runs: fewer steps than 2, 4 or 5 on the 2D bliste
 KEPT_LU = {"ksp_type": "gmres", "ksp_rtol": "1e-5", "ksp_max_it": "100", "pc_type": "lu"}
 ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-5", "ksp_max_it": "200", "pc_type": "asm",
        "pc_asm_overlap": "12", "sub_pc_type": "lu"}
+
+
+BLOCK_PCS = ("lu", "asm", "bjacobi", "redundant", "ilu", "none")
+
+
+def block_matrices(grid):
+    """2D: the DMDA's matrices in 3 x 3 node blocks (BAIJ), which PETSc's LU factors and
+    solves about twice as fast as AIJ (docs/performance.md), unless -dm_mat_type is given or
+    the PC needs AIJ (Galerkin multigrid's PtAP, pyamg). 1D DMDAs have no BAIJ matrices."""
+    opts = PETSc.Options()
+    if (grid.dim == 2 and not opts.hasName("dm_mat_type")
+            and opts.getString("pc_type", "lu") in BLOCK_PCS):
+        grid.da.setMatType(PETSc.Mat.Type.BAIJ)
 
 
 def default_linear_solver(ksp, grid, defaults):

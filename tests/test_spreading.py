@@ -72,10 +72,13 @@ def test_theta_and_bdf_agree(tmp_path):
 @pytest.mark.mpi
 @pytest.mark.parametrize("dim", [1, 2])
 def test_two_ranks_equal_one(tmp_path, dim):
+    """The domain decomposition changes nothing beyond the solver tolerances, here tight
+    (the 2D default is LU on 1 rank and additive Schwarz on 2)."""
     if dim == 1:
         args = ["-options_file", N0, "-blister_t_end", 1e-3]
     else:
-        args = ["-options_file", N0_2D, "-da_grid_x", 25, "-da_grid_y", 25, "-blister_t_end", 1e-4]
+        args = ["-options_file", N0_2D, "-da_grid_x", 25, "-da_grid_y", 25, "-blister_t_end", 1e-4,
+                "-blister_newton_kappa", 0, "-ksp_rtol", 1e-10]
     one = run(tmp_path, "one", *args)
     two = run(tmp_path, "two", *args, ranks=2)
     assert two.attrs["mpi_ranks"] == 2

@@ -1,7 +1,9 @@
 """The solver stacks of options/stack_*.opts: each runs from -options_file with a model file
 and gives the solution of the direct LU default (deterministic runs: a noisy run's retries
 depend on the solver, and with them the trajectory). pyamg is tried in 1D only here: in 2D
-it is slow beyond small systems (docs/performance.md), so it runs on a small noisy case."""
+it is slow beyond small systems (docs/performance.md), so it runs on a small noisy case.
+Newton runs to htol (-blister_newton_kappa 0), so that the stacks' solutions differ by their
+linear solves alone."""
 
 import h5py
 import numpy as np
@@ -9,9 +11,10 @@ import pytest
 
 from conftest import run_cli
 
-MODEL_1D = ["-options_file", "options/n0.opts", "-blister_t_end", 1e-5]
+TIGHT = ["-blister_newton_kappa", 0]
+MODEL_1D = ["-options_file", "options/n0.opts", "-blister_t_end", 1e-5, *TIGHT]
 MODEL_2D = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
-            "-blister_t_end", 1e-6]
+            "-blister_t_end", 1e-6, *TIGHT]
 
 
 def final_heights(tmp_path, name, args, ranks=1):
@@ -51,7 +54,7 @@ def test_pyamg_stack_runs_a_noisy_step_sequence(tmp_path):
 @pytest.mark.parametrize("args", [
     MODEL_1D + ["-da_grid_x", 101], MODEL_1D + ["-da_grid_x", 257],
     ["-options_file", "options/n0_2d.opts", "-da_grid_x", 21, "-da_grid_y", 21,
-     "-blister_t_end", 1e-6]], ids=["1D-101", "1D-257", "2D-21"])
+     "-blister_t_end", 1e-6, *TIGHT]], ids=["1D-101", "1D-257", "2D-21"])
 def test_multigrid_takes_its_levels_from_any_grid_that_halves(tmp_path, args):
     """stack_mg.opts without -pc_mg_levels: 101 nodes (3 levels), 257 (4), 21^2 (3) give
     the LU solution."""
@@ -137,3 +140,38 @@ def test_a_kept_preconditioner_refuses_what_it_cannot_run(args, message):
     r = run_cli("-options_file", "options/n0_2d.opts", "-da_grid_x", 9, "-da_grid_y", 9,
                 "-blister_t_end", 1e-8, "-blister_quiet", *args)
     assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def newton_run(petsc_options, kappa, **params):
+    """(final h, Newton iterations, steps) of an in-process 1D run at -blister_newton_kappa."""
+    from petsc4py import PETSc
+
+    from tsblister.options import read_options
+    from tsblister.simulation import Simulation
+
+    petsc_options(da_grid_x=101)
+    sim = Simulation(PETSc.COMM_SELF, read_options({
+        "blister_quiet": "1", "blister_newton_kappa": str(kappa),
+        **{f"blister_{k}": str(v) for k, v in params.items()}}))
+    sim.run(progress=False)
+    h = sim.ts.getSolution().getArray().reshape(-1, 3)[:, 0].copy()
+    return h, sim.ts.getSNESIterations(), sim.ts.getStepNumber()
+
+
+def test_newton_stops_at_kappa_times_the_step_tolerance_on_adaptive_steps(petsc_options):
+    """On adaptive steps Newton stops once the error left in h is below kappa (atol + rtol
+    max |h|) (the TS defaults rtol = atol = 1e-4): fewer iterations than to htol, and h
+    within that bound per step of the run to htol."""
+    tight, tight_its, _ = newton_run(petsc_options, 0, t_end=1e-3)
+    kappa = 0.01
+    loose, loose_its, steps = newton_run(petsc_options, kappa, t_end=1e-3)
+    assert loose_its < 0.9 * tight_its
+    assert np.abs(loose - tight).max() <= steps * kappa * (1e-4 + 1e-4 * np.abs(tight).max())
+
+
+def test_newton_kappa_leaves_fixed_steps_alone(petsc_options):
+    """A noisy run has no error tolerance: kappa changes nothing, to the bit."""
+    noisy = dict(N=8, dt=1e-7, t_end=1e-6, noise_scheme="implicit", realizations=1)
+    a, a_its, _ = newton_run(petsc_options, 0, **noisy)
+    b, b_its, _ = newton_run(petsc_options, 0.5, **noisy)
+    assert a_its == b_its and np.array_equal(a, b)

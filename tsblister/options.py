@@ -73,6 +73,11 @@ OPTIONS = (
            "Newton has converged when the error left in h, max |dh| or from the second "
            "update on max |dh| rate/(1 - rate), is <= this * max |h| (or |F| <= -snes_atol)",
            check=_positive(), role="run"),
+    Option("newton_kappa", "real", 0.01,
+           "adaptive steps: Newton has also converged when the error left in h is <= this "
+           "times the step's error tolerance, ts_atol + ts_rtol max |h| (Hairer and Wanner's "
+           "kappa: the iteration error then stays below the truncation error; 0: htol only)",
+           check=_nonnegative(), role="run"),
     Option("pc_rebuild_its", "int", -1,
            "analytic Jacobian under a Krylov method: keep the preconditioner (its matrix and "
            "factorization) over Newton iterations and steps, and rebuild it only after a "

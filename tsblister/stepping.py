@@ -86,7 +86,8 @@ def make_ts(problem, params):
     ts.setTolerances(rtol=1e-4, atol=1e-4)
     snes = ts.getSNES()
     snes.getLineSearch().setType(PETSc.SNESLineSearch.Type.NONE)  # "basic"
-    snes.setConvergenceTest(NewtonTest(da, params["newton_htol"]))
+    test = NewtonTest(da, params["newton_htol"])
+    snes.setConvergenceTest(test)
     # stol must be 0: NEWTONLS declares "CONVERGED_SNORM_RELATIVE" whenever the line search
     # fails (e.g. a NaN residual from h <= 0) and |dU| < stol |U|, and |U| is dominated by p.
     snes.setTolerances(stol=0.0)
@@ -120,6 +121,9 @@ def make_ts(problem, params):
         raise InputError(f"-blister_pc_rebuild_its {rebuild_its}: a kept preconditioner needs "
                          "a Krylov method (-ksp_type gmres), not preonly")
     multigrid_levels(snes.getKSP().getPC(), problem.grid)
+    if adaptive(ts) and params["newton_kappa"]:
+        rtol, atol = ts.getTolerances()
+        test.step_tolerance = (params["newton_kappa"] * atol, params["newton_kappa"] * rtol)
     restrict_tolerances_to_h(ts, da)
     return ts, defaults
 
@@ -164,10 +168,13 @@ def multigrid_levels(pc, grid):
 # kept over Newton iterations and steps until a solve takes REBUILD_ITS iterations more than
 # the first one after the last factorization (jacobian.py); 2D on several ranks: the same
 # with additive Schwarz, LU blocks and a wide overlap (fewer iterations, so fewer rebuilds).
+# GMRES stops at rtol 1e-2: NewtonTest judges the update by its measured contraction, so a
+# loose linear solve costs at most a Newton iteration, and a kept factor then lasts about
+# three times as many solves (81^2 to t = 1e-2: 14 factorizations instead of 45).
 REBUILD_ITS = 6
 BDF_ORDER = 3  # deterministic runs: fewer steps than 2, 4 or 5 on the 2D blister
-KEPT_LU = {"ksp_type": "gmres", "ksp_rtol": "1e-5", "ksp_max_it": "100", "pc_type": "lu"}
-ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-5", "ksp_max_it": "200", "pc_type": "asm",
+KEPT_LU = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "100", "pc_type": "lu"}
+ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "200", "pc_type": "asm",
        "pc_asm_overlap": "12", "sub_pc_type": "lu"}
 
 
@@ -219,6 +226,13 @@ def check_one_step(ts):
                          "2/3; use -ts_type theta")
 
 
+def adaptive(ts):
+    """Whether the TS adapts its step (its error tolerances then mean something): TSBDF's
+    default controller is basic, the one-step methods' is none."""
+    default = "basic" if ts.getType() == PETSc.TS.Type.BDF else "none"
+    return PETSc.Options().getString("ts_adapt_type", default) != "none"
+
+
 def restrict_tolerances_to_h(ts, da):
     """Turn the scalar TS tolerances into vectors that weigh h only."""
     rtol, atol = ts.getTolerances()
@@ -234,7 +248,8 @@ def restrict_tolerances_to_h(ts, da):
 
 
 class NewtonTest:
-    """SNES convergence: the error left in h after the last update <= htol max |h|, or
+    """SNES convergence: the error left in h after the last update <= htol max |h| (on
+    adaptive steps, or <= kappa (atol + rtol max |h|) of the step's error tolerance), or
     |F| <= -snes_atol. The error is bounded by max |dh|, and from the second update on by
     the estimate max |dh| rate/(1 - rate), rate the contraction of the last two updates
     (Hairer and Wanner's test for simplified Newton, as in SciPy's BDF): Newton converges
@@ -250,6 +265,7 @@ class NewtonTest:
 
     def __init__(self, da, htol):
         self.da, self.htol = da, htol
+        self.step_tolerance = None  # (kappa atol, kappa rtol) on adaptive steps
         self.comm = da.comm.tompi4py()
         self.last_update = None
 
@@ -280,7 +296,11 @@ class NewtonTest:
         if last and update < last:
             rate = update / last
             error = update * rate / (1.0 - rate)
-        if error <= self.htol * self._max_abs_h(snes.getSolution()):
+        h = self._max_abs_h(snes.getSolution())
+        tol = self.htol * h
+        if self.step_tolerance:
+            tol = max(tol, self.step_tolerance[0] + self.step_tolerance[1] * h)
+        if error <= tol:
             return R.CONVERGED_SNORM_RELATIVE
         if it >= max_it:
             return R.DIVERGED_MAX_IT

@@ -206,8 +206,8 @@ def test_padded_ghosts_are_numpy_edge_padding(petsc_options):
 
 # ----- through the command line -----
 RATIO = re.compile(r"\|\|J - Jfd\|\|_F/\|\|J\|\|_F = ([0-9.eE+-]+)")
-TEST = ["-blister_jacobian", "analytic", "-blister_pc_rebuild_its", 0, "-blister_quiet",
-        "-snes_test_jacobian",
+TEST = ["-blister_jacobian", "analytic", "-blister_pc_rebuild_its", 0, "-blister_jacobian_reuse", 0,
+        "-blister_quiet", "-snes_test_jacobian",
         "-mat_fd_type", "ds"]
 
 
@@ -241,6 +241,7 @@ def _run(tmp_path, name, jac, ranks=1):
                 "-da_grid_x", 41,
                 "-blister_realizations", 1, "-blister_t_end", 5e-6, "-blister_save", "linear",
                 "-blister_nsave", 5, "-blister_quiet", "-blister_jacobian", jac,
+                "-blister_newton_htol", 1e-10,
                 "-blister_output", out, ranks=ranks, timeout=120)
     assert r.returncode == 0, r.stderr
     with h5py.File(out, "r") as f:

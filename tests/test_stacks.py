@@ -143,7 +143,8 @@ def test_a_kept_preconditioner_refuses_what_it_cannot_run(args, message):
 
 
 def newton_run(petsc_options, kappa, **params):
-    """(final h, Newton iterations, steps) of an in-process 1D run at -blister_newton_kappa."""
+    """(final h, Newton iterations, steps, Jacobian assemblies) of an in-process 1D run at
+    -blister_newton_kappa."""
     from petsc4py import PETSc
 
     from tsblister.options import read_options
@@ -155,23 +156,39 @@ def newton_run(petsc_options, kappa, **params):
         **{f"blister_{k}": str(v) for k, v in params.items()}}))
     sim.run(progress=False)
     h = sim.ts.getSolution().getArray().reshape(-1, 3)[:, 0].copy()
-    return h, sim.ts.getSNESIterations(), sim.ts.getStepNumber()
+    assembled = sim.ts.getIJacobian()[2][0].assembled
+    return h, sim.ts.getSNESIterations(), sim.ts.getStepNumber(), assembled
 
 
 def test_newton_stops_at_kappa_times_the_step_tolerance_on_adaptive_steps(petsc_options):
     """On adaptive steps Newton stops once the error left in h is below kappa (atol + rtol
     max |h|) (the TS defaults rtol = atol = 1e-4): fewer iterations than to htol, and h
     within that bound per step of the run to htol."""
-    tight, tight_its, _ = newton_run(petsc_options, 0, t_end=1e-3)
+    tight, tight_its, _, _ = newton_run(petsc_options, 0, t_end=1e-3)
     kappa = 0.01
-    loose, loose_its, steps = newton_run(petsc_options, kappa, t_end=1e-3)
+    loose, loose_its, steps, _ = newton_run(petsc_options, kappa, t_end=1e-3)
     assert loose_its < 0.9 * tight_its
     assert np.abs(loose - tight).max() <= steps * kappa * (1e-4 + 1e-4 * np.abs(tight).max())
 
 
+NOISY = dict(N=8, dt=1e-7, t_end=1e-6, noise_scheme="implicit", realizations=1)
+
+
 def test_newton_kappa_leaves_fixed_steps_alone(petsc_options):
     """A noisy run has no error tolerance: kappa changes nothing, to the bit."""
-    noisy = dict(N=8, dt=1e-7, t_end=1e-6, noise_scheme="implicit", realizations=1)
-    a, a_its, _ = newton_run(petsc_options, 0, **noisy)
-    b, b_its, _ = newton_run(petsc_options, 0.5, **noisy)
+    a, a_its, _, _ = newton_run(petsc_options, 0, **NOISY)
+    b, b_its, _, _ = newton_run(petsc_options, 0.5, **NOISY)
     assert a_its == b_its and np.array_equal(a, b)
+
+
+def test_newton_keeps_its_jacobian_over_iterations_that_barely_move_h(petsc_options):
+    """-blister_jacobian_reuse: fewer assemblies than Newton iterations, and the solution of
+    Newton with a fresh Jacobian at every iteration, to the Newton tolerance htol max |h|
+    (twice per step, once for each run)."""
+    htol = 1e-8
+    fresh, _, steps, fresh_assembled = newton_run(petsc_options, 0, jacobian_reuse=0,
+                                                  newton_htol=htol, **NOISY)
+    kept, _, _, kept_assembled = newton_run(petsc_options, 0, jacobian_reuse=1e-3,
+                                            newton_htol=htol, **NOISY)
+    assert kept_assembled < 0.9 * fresh_assembled
+    assert np.abs(kept - fresh).max() <= steps * 2 * htol * np.abs(fresh).max()

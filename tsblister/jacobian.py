@@ -74,9 +74,11 @@ class AnalyticJacobian:
     """TS IJacobian callback with its matrix (`matrix`, from the DMDA: AIJ filled by COO,
     BAIJ by block CSR)."""
 
-    def __init__(self, problem, rebuild_its=0):
+    def __init__(self, problem, rebuild_its=0, newton=None, reuse=0.0):
         self.problem = problem
         self.rebuild_its, self.refreshed, self.fresh_its = rebuild_its, 0, None
+        self.newton, self.reuse = newton, reuse
+        self.assembled, self.shift = 0, None
         self.grid = g = problem.grid
         self.dim = g.dim
         self.m, self.m_a, self.m_b = mobility_derivatives(problem.params["mobility"])
@@ -261,11 +263,22 @@ class AnalyticJacobian:
         J is assembled every time and copied into Pmat only after a linear solve that failed
         or took rebuild_its iterations more than the first solve after the last copy (an
         inexact PC such as ASM needs several from the start): PCSetUp rebuilds nothing while
-        Pmat is unchanged."""
+        Pmat is unchanged.
+
+        With `reuse` > 0, J is kept from the last Newton iteration when that iteration moved
+        h by at most reuse max |h| while Newton contracted fast (NewtonTest.barely_moved),
+        the shift is the same and the linear solve did not fail: the state barely changed,
+        so J barely did, and Newton stays fast; NewtonTest's error estimate follows the
+        contraction it measures."""
+        ksp = ts.getSNES().getKSP()
+        if (self.reuse and shift == self.shift and ksp.getConvergedReason() >= 0
+                and self.newton.barely_moved(self.reuse)):
+            return
         self.assemble(U, shift, J)
+        self.assembled += 1
+        self.shift = shift
         if J.handle == Pmat.handle:
             return
-        ksp = ts.getSNES().getKSP()
         its = ksp.getIterationNumber()
         if self.fresh_its is None and self.refreshed:
             self.fresh_its = its
@@ -277,10 +290,12 @@ class AnalyticJacobian:
             self.fresh_its = None
 
 
-def set_analytic_jacobian(ts, problem, rebuild_its=0):
+def set_analytic_jacobian(ts, problem, rebuild_its=0, newton=None, reuse=0.0):
     """Give `ts` the analytic IJacobian (SNES then builds no coloring); with rebuild_its > 0
-    the preconditioner gets its own matrix, refreshed after slow linear solves."""
-    jac = AnalyticJacobian(problem, rebuild_its)
+    the preconditioner gets its own matrix, refreshed after slow linear solves; with
+    reuse > 0 the Jacobian is kept over Newton iterations that barely move h (`newton`:
+    the SNES's NewtonTest)."""
+    jac = AnalyticJacobian(problem, rebuild_its, newton, reuse)
     pmat = jac.matrix.duplicate() if rebuild_its else jac.matrix
     ts.setIJacobian(jac, jac.matrix, pmat)
     return jac

@@ -69,7 +69,7 @@ OPTIONS = (
     Option("jacobian", "choice", "analytic",
            "Newton's Jacobian: finite-difference coloring, or assembled analytic",
            choices=("fd", "analytic"), role="run"),
-    Option("newton_htol", "real", 1e-10,
+    Option("newton_htol", "real", 1e-8,
            "Newton has converged when the error left in h, max |dh| or from the second "
            "update on max |dh| rate/(1 - rate), is <= this * max |h| (or |F| <= -snes_atol)",
            check=_positive(), role="run"),
@@ -77,6 +77,10 @@ OPTIONS = (
            "adaptive steps: Newton has also converged when the error left in h is <= this "
            "times the step's error tolerance, ts_atol + ts_rtol max |h| (Hairer and Wanner's "
            "kappa: the iteration error then stays below the truncation error; 0: htol only)",
+           check=_nonnegative(), role="run"),
+    Option("jacobian_reuse", "real", 1e-3,
+           "analytic Jacobian: keep the last Newton iteration's Jacobian when that iteration "
+           "moved h by at most this * max |h| (0: assemble it at every iteration)",
            check=_nonnegative(), role="run"),
     Option("pc_rebuild_its", "int", -1,
            "analytic Jacobian under a Krylov method: keep the preconditioner (its matrix and "

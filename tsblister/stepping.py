@@ -13,13 +13,15 @@ Defaults are set here and everything can be overridden from an options file
   backtracking line search stalls on rows of very different scales. For the same reason
   the convergence test (`NewtonTest`) replaces PETSc's step test |dU| < stol |U|, which
   mixes h with p (10^4 to 10^8 times larger) and declared Newton converged at iteration 0
-  on noisy states, by a test on the update of h alone (-blister_newton_htol), with
+  on noisy states, by a test on the update of h alone (-blister_newton_htol; on adaptive
+  steps also -blister_newton_kappa of the step's error tolerance), with
   -snes_atol and -snes_max_it as PETSc has them; -snes_rtol is not used. -snes_stol is
   0: NEWTONLS also reports SNORM convergence when the line search fails with
   |dU| < stol |U|, which accepted steps with h <= 0.
 - Jacobian assembled analytically (jacobian.py; -blister_jacobian fd: finite-difference
   coloring of the DMDA stencil, SNES colors the DM matrix), in 3 x 3 node blocks (BAIJ) in
-  2D. Linear solver: the stack docs/performance.md found fastest (`default_linear_solver`),
+  2D, and kept over Newton iterations that barely move h (-blister_jacobian_reuse). Linear
+  solver: the stack docs/performance.md found fastest (`default_linear_solver`),
   unless -ksp_type or -pc_type say otherwise; in 2D its preconditioner is kept over Newton
   iterations and steps (-blister_pc_rebuild_its).
 - A failed Newton solve is retried with a smaller step (TSAdapt), without limit on the
@@ -100,7 +102,7 @@ def make_ts(problem, params):
         rebuild_its = REBUILD_ITS if stack and params["jacobian"] == "analytic" else 0
     if params["jacobian"] == "analytic":
         from .jacobian import set_analytic_jacobian
-        set_analytic_jacobian(ts, problem, rebuild_its)  # no coloring
+        set_analytic_jacobian(ts, problem, rebuild_its, test, params["jacobian_reuse"])
     elif rebuild_its:
         raise InputError(f"-blister_pc_rebuild_its {rebuild_its}: needs -blister_jacobian "
                          "analytic")
@@ -247,6 +249,9 @@ def restrict_tolerances_to_h(ts, da):
 
 
 
+REUSE_RATE = 0.1  # -blister_jacobian_reuse: a slower contraction assembles J again
+
+
 class NewtonTest:
     """SNES convergence: the error left in h after the last update <= htol max |h| (on
     adaptive steps, or <= kappa (atol + rtol max |h|) of the step's error tolerance), or
@@ -258,20 +263,28 @@ class NewtonTest:
 
     The residual of the h rows has a round-off floor set by p (|p| up to 10^8 on noisy
     states), so an absolute residual tolerance is either unreachable or meaningless, and a
-    relative one (-snes_rtol, not used) is loose where the first residual is large: on noisy
-    states it stopped Newton with h rows unconverged enough to change the mass by 1e-9.
-    The update of h is what the solution is judged by.
+    relative one (-snes_rtol, not used) is loose where the first residual is large. The
+    update of h is what the solution is judged by. The mass does not depend on htol: the
+    h rows are in conservation form, so no Newton update moves mass (measured: exact to
+    round-off in 1D and 2D noisy runs even at htol 1e-5).
     """
 
     def __init__(self, da, htol):
         self.da, self.htol = da, htol
         self.step_tolerance = None  # (kappa atol, kappa rtol) on adaptive steps
         self.comm = da.comm.tompi4py()
-        self.last_update = None
+        self.last_update = self.max_h = self.rate = None
 
     def _max_abs_h(self, vec):
         a = vec.getArray(readonly=True).reshape(-1, 3)[:, H]
         return self.comm.allreduce(float(np.abs(a).max()) if a.size else 0.0, op=MPI.MAX)
+
+    def barely_moved(self, fraction):
+        """Whether the last update of this Newton solve was <= fraction max |h| and, if
+        there was one before it, at most REUSE_RATE times that one (Newton is converging
+        fast)."""
+        return (self.last_update is not None and self.last_update <= fraction * self.max_h
+                and (self.rate is None or self.rate <= REUSE_RATE))
 
     def __call__(self, snes, it, norms):
         _, _, fnorm = norms
@@ -286,17 +299,17 @@ class NewtonTest:
                 # over steps (-snes_lag_preconditioner_persists) would fail the retry the
                 # same way: rebuild it from this solve's first Jacobian.
                 ksp.getPC().reset()
-            self.last_update = None
+            self.last_update = self.rate = None
             return R.CONVERGED_FNORM_ABS if fnorm <= atol else R.ITERATING
         if fnorm <= atol:
             return R.CONVERGED_FNORM_ABS
         update, last = self._max_abs_h(snes.getSolutionUpdate()), self.last_update
         self.last_update = update
         error = update
+        self.rate = update / last if last else None
         if last and update < last:
-            rate = update / last
-            error = update * rate / (1.0 - rate)
-        h = self._max_abs_h(snes.getSolution())
+            error = update * self.rate / (1.0 - self.rate)
+        h = self.max_h = self._max_abs_h(snes.getSolution())
         tol = self.htol * h
         if self.step_tolerance:
             tol = max(tol, self.step_tolerance[0] + self.step_tolerance[1] * h)

@@ -1,6 +1,6 @@
 """tsblister's benchmark: prints tables and writes them to docs/performance.md.
 
-    python bench/bench.py                   # the full benchmark (about 30 min on 2 cores)
+    python bench/bench.py                   # the full benchmark (about 20 min on 2 cores)
     python bench/bench.py --quick --out -   # a smoke test of every part (a few minutes; stdout)
 
 1. Cost of a noisy step per grid and solver stack (1 rank): wall time per step after one

@@ -210,7 +210,8 @@ class AnalyticJacobian:
                 for cf in range(3):
                     rows.append(3 * c[ok] + rf)
                     cols.append(3 * nb.ravel()[ok] + cf)
-        self.zeros = np.zeros(sum(r.size for r in rows) - sum(k.size for k in self.keep))
+        self.n_zeros = sum(r.size for r in rows) - sum(k.size for k in self.keep)
+        self._values = np.zeros(sum(r.size for r in rows))
         self.rows = np.concatenate(rows).astype(PETSc.IntType)
         self.cols = np.concatenate(cols).astype(PETSc.IntType)
         self.matrix = self.grid.da.createMat()
@@ -232,20 +233,22 @@ class AnalyticJacobian:
         counts = np.bincount(blocks // nodes, minlength=nodes)
         self.csr_i = np.concatenate(([0], np.cumsum(counts))).astype(PETSc.IntType)
         self.csr_j = (blocks % nodes).astype(PETSc.IntType)
-        real = self.rows.size - self.zeros.size  # the explicit zeros come last
+        real = self.rows.size - self.n_zeros  # the explicit zeros come last
         self.slot = (9 * block + 3 * (self.rows % 3) + self.cols % 3)[:real]
         self.nvalues = 9 * blocks.size
 
     def values(self, gu, shift):
-        """The COO values at the ghosted (padded) state gu, in the order of the pattern."""
+        """The COO values at the ghosted (padded) state gu, in the order of the pattern,
+        written into one buffer whose tail holds the explicit zeros (overwritten by the
+        next call)."""
         out = []
         for (_, rn, _, _, _, v), idx in zip(self._blocks(gu, shift), self.keep):
             if np.ndim(v) == 0:
                 out.append(np.full(idx.size, v))
             else:
                 out.append(np.broadcast_to(v, rn.shape).ravel()[idx])
-        out.append(self.zeros)
-        return np.concatenate(out)
+        np.concatenate(out, out=self._values[:self._values.size - self.n_zeros])
+        return self._values
 
     def assemble(self, U, shift, mat):
         """Write J(U) + shift dF/dUdot into `mat` (a matrix of this pattern)."""

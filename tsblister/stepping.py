@@ -248,7 +248,6 @@ def restrict_tolerances_to_h(ts, da):
     ts.setTolerances(rtol=vectors[1], atol=vectors[0])
 
 
-
 REUSE_RATE = 0.1  # -blister_jacobian_reuse: a slower contraction assembles J again
 
 

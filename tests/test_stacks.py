@@ -12,6 +12,8 @@ import pytest
 from conftest import run_cli
 
 TIGHT = ["-blister_newton_kappa", 0]
+KEPT_LU = ["-ksp_type", "gmres", "-ksp_rtol", 1e-2, "-ksp_max_it", 100, "-pc_type", "lu",
+           "-blister_pc_rebuild_its", 6]  # the deterministic 2D default of one rank
 MODEL_1D = ["-options_file", "options/n0.opts", "-blister_t_end", 1e-5, *TIGHT]
 MODEL_2D = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
             "-blister_t_end", 1e-6, *TIGHT]
@@ -63,15 +65,39 @@ def test_multigrid_takes_its_levels_from_any_grid_that_halves(tmp_path, args):
     assert np.abs(h - reference).max() < 1e-6 * np.abs(reference).max()
 
 
-@pytest.mark.parametrize("ranks, expected", [
-    (1, "type: lu"), pytest.param(2, "type: asm", marks=pytest.mark.mpi)])
-def test_default_2d_stack_follows_the_benchmark_unless_a_solver_is_given(ranks, expected):
+NOISY_2D = ["-blister_N", 1, "-blister_realizations", 1, "-blister_dt", 1e-9,
+            "-blister_noise_scheme", "implicit", "-blister_noise_dt", 0, "-ts_type", "theta",
+            "-ts_adapt_type", "none"]
+
+
+@pytest.mark.parametrize("ranks, noisy, expected", [
+    (1, False, ["type: lu"]), pytest.param(2, False, ["type: asm"], marks=pytest.mark.mpi),
+    (1, True, ["type: ilu", "2 levels of fill"]),
+    pytest.param(2, True, ["type: asm", "type: ilu", "2 levels of fill"],
+                 marks=pytest.mark.mpi)])
+def test_default_2d_stack_follows_the_benchmark_unless_a_solver_is_given(ranks, noisy,
+                                                                         expected):
+    """Deterministic: GMRES with LU (ASM with LU blocks on 2 ranks); noisy: GMRES with
+    ILU(2) (ASM with ILU(2) blocks)."""
     common = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
-              "-blister_t_end", 1e-8, "-blister_quiet", "-ksp_view"]
+              "-blister_t_end", 3e-9, "-blister_quiet", "-ksp_view", *(NOISY_2D if noisy else [])]
     view = run_cli(*common, ranks=ranks).stdout
-    assert "type: gmres" in view and expected in view
+    assert "type: gmres" in view and all(e in view for e in expected)
+    assert ("type: lu" in view) != noisy
     given = run_cli(*common, "-pc_type", "lu", "-ksp_type", "preonly").stdout
-    assert "type: gmres" not in given and "type: lu" in given
+    assert "type: gmres" not in given and "type: lu" in given and "type: ilu" not in given
+
+
+@pytest.mark.parametrize("ranks", [1, pytest.param(2, marks=pytest.mark.mpi)])
+def test_noisy_default_stack_gives_the_lu_steps(tmp_path, ranks):
+    """The noisy 2D default (ILU(2), an inexact preconditioner) follows the same noise path
+    as Newton with exact LU solves, to Newton's tolerance."""
+    args = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
+            "-blister_t_end", 2e-8, *NOISY_2D]
+    reference = final_heights(tmp_path, "lu", args + ["-options_file", "options/stack_lu.opts"])
+    h = final_heights(tmp_path, "default", args, ranks=ranks)
+    assert np.abs(h - reference).max() < 1e-6 * np.abs(reference).max()
+    assert np.abs(h - final_heights(tmp_path, "flat", args[:-len(NOISY_2D)])).max() > 1e-4
 
 
 def test_a_second_simulation_does_not_inherit_the_first_ones_stack(petsc_options):
@@ -96,16 +122,17 @@ def test_a_second_simulation_does_not_inherit_the_first_ones_stack(petsc_options
 
 
 def test_a_failed_linear_solve_rebuilds_the_lagged_preconditioner(tmp_path):
-    """jobs/fig2.sh's noisy run (41^2, the 2D default of one rank: LU lagged over steps under
-    GMRES): in realization 1 GMRES fails at t = 6.4e-6 with a factor of older steps. The
-    retry must rebuild the factor; with it kept, every retry failed again and the run
-    stopped (DIVERGED_STEP_REJECTED). A regression test on that noise path."""
+    """jobs/fig2.sh's noisy run (41^2) with the deterministic 2D default of one rank (LU
+    kept over steps under GMRES; the noisy default was this until ILU(2) replaced it): in
+    realization 1 GMRES fails at t = 6.4e-6 with a factor of older steps. The retry must
+    rebuild the factor; with it kept, every retry failed again and the run stopped
+    (DIVERGED_STEP_REJECTED). A regression test on that noise path."""
     out = tmp_path / "fig2.h5"
     r = run_cli("-options_file", "options/n0_2d.opts", "-da_grid_x", 41, "-da_grid_y", 41,
                 "-blister_N", 1, "-blister_realizations", 1, "-blister_realization_first", 1,
                 "-blister_t_end", 6.6e-6, "-blister_dt", 1.6e-6, "-blister_noise_scheme",
                 "implicit", "-ts_type", "theta", "-ts_adapt_type", "none", "-blister_nsave", 1,
-                "-blister_quiet", "-blister_output", out, timeout=300)
+                *KEPT_LU, "-blister_quiet", "-blister_output", out, timeout=300)
     assert r.returncode == 0, r.stderr
     with h5py.File(out, "r") as f:
         assert f["interventions/snes_failures"][-1] > 0  # the path still meets the failure

@@ -22,8 +22,8 @@ Defaults are set here and everything can be overridden from an options file
   coloring of the DMDA stencil, SNES colors the DM matrix), in 3 x 3 node blocks (BAIJ) in
   2D, and kept over Newton iterations that barely move h (-blister_jacobian_reuse). Linear
   solver: the stack docs/performance.md found fastest (`default_linear_solver`),
-  unless -ksp_type or -pc_type say otherwise; in 2D its preconditioner is kept over Newton
-  iterations and steps (-blister_pc_rebuild_its).
+  unless -ksp_type or -pc_type say otherwise; in 2D deterministic runs its preconditioner is
+  kept over Newton iterations and steps (-blister_pc_rebuild_its).
 - A failed Newton solve is retried with a smaller step (TSAdapt), without limit on the
   count; the run stops when the step falls below -ts_adapt_dt_min.
 """
@@ -96,10 +96,10 @@ def make_ts(problem, params):
     if not noisy:
         defaults.set("ts_bdf_order", str(BDF_ORDER))
     block_matrices(problem.grid)
-    stack = default_linear_solver(snes.getKSP(), problem.grid, defaults)
+    kept = default_linear_solver(snes.getKSP(), problem.grid, defaults, noisy)
     rebuild_its = params["pc_rebuild_its"]
     if rebuild_its < 0:
-        rebuild_its = REBUILD_ITS if stack and params["jacobian"] == "analytic" else 0
+        rebuild_its = REBUILD_ITS if kept and params["jacobian"] == "analytic" else 0
     if params["jacobian"] == "analytic":
         from .jacobian import set_analytic_jacobian
         set_analytic_jacobian(ts, problem, rebuild_its, test, params["jacobian_reuse"])
@@ -173,11 +173,20 @@ def multigrid_levels(pc, grid):
 # GMRES stops at rtol 1e-2: NewtonTest judges the update by its measured contraction, so a
 # loose linear solve costs at most a Newton iteration, and a kept factor then lasts about
 # three times as many solves (81^2 to t = 1e-2: 14 factorizations instead of 45).
+# 2D noisy steps: GMRES with ILU(2) of the block Jacobian, built at every assembled Jacobian
+# (ASM with ILU(2) blocks on several ranks). A noisy step is fixed and short, so its
+# Jacobian is close to the shifted identity on h, and an incomplete factor, whose solves
+# cost a tenth of the LU's, needs few more iterations: 1.3 to 3 times faster per step than
+# the kept LU from 41^2 (dt = 1.6e-6, jobs/fig2.sh) to 321^2 (dt = 1e-9).
 REBUILD_ITS = 6
 BDF_ORDER = 3  # deterministic runs: fewer steps than 2, 4 or 5 on the 2D blister
 KEPT_LU = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "100", "pc_type": "lu"}
 ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "200", "pc_type": "asm",
        "pc_asm_overlap": "12", "sub_pc_type": "lu"}
+NOISY_ILU = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "200", "pc_type": "ilu",
+             "pc_factor_levels": "2"}
+NOISY_ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "200", "pc_type": "asm",
+             "pc_asm_overlap": "4", "sub_pc_type": "ilu", "sub_pc_factor_levels": "2"}
 
 
 BLOCK_PCS = ("lu", "asm", "bjacobi", "redundant", "ilu", "none")
@@ -193,18 +202,20 @@ def block_matrices(grid):
         grid.da.setMatType(PETSc.Mat.Type.BAIJ)
 
 
-def default_linear_solver(ksp, grid, defaults):
-    """Set the default stack of the grid's dimension and rank count (2D: through
-    `defaults`, since petsc4py cannot set the sub-solver options on the objects); a given
-    -ksp_type or -pc_type replaces the whole default. True if the 2D default was set."""
+def default_linear_solver(ksp, grid, defaults, noisy=False):
+    """Set the default stack of the grid's dimension, rank count and, in 2D, noise (2D:
+    through `defaults`, since petsc4py cannot set the sub-solver options on the objects); a
+    given -ksp_type or -pc_type replaces the whole default. True if the stack set is one
+    whose preconditioner is kept over Newton iterations and steps (the 2D LU stacks)."""
     opts = PETSc.Options()
     if opts.hasName("ksp_type") or opts.hasName("pc_type"):
         return False
     parallel = grid.da.comm.getSize() > 1
     if grid.dim == 2:
-        for key, value in (ASM if parallel else KEPT_LU).items():
+        stacks = (NOISY_ASM, NOISY_ILU) if noisy else (ASM, KEPT_LU)
+        for key, value in stacks[0 if parallel else 1].items():
             defaults.set(key, value)
-        return True
+        return not noisy
     ksp.setType(PETSc.KSP.Type.PREONLY)
     ksp.getPC().setType(PETSc.PC.Type.REDUNDANT if parallel else PETSc.PC.Type.LU)
     return False

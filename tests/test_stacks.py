@@ -14,6 +14,9 @@ from conftest import run_cli
 TIGHT = ["-blister_newton_kappa", 0]
 KEPT_LU = ["-ksp_type", "gmres", "-ksp_rtol", 1e-2, "-ksp_max_it", 100, "-pc_type", "lu",
            "-blister_pc_rebuild_its", 6]  # the deterministic 2D default of one rank
+NOISY_2D = ["-blister_N", 1, "-blister_realizations", 1, "-blister_dt", 1e-9,
+            "-blister_noise_scheme", "implicit", "-blister_noise_dt", 0, "-ts_type", "theta",
+            "-ts_adapt_type", "none"]
 MODEL_1D = ["-options_file", "options/n0.opts", "-blister_t_end", 1e-5, *TIGHT]
 MODEL_2D = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
             "-blister_t_end", 1e-6, *TIGHT]
@@ -43,6 +46,25 @@ def test_stack_gives_the_lu_solution(tmp_path, model, stack, ranks):
     assert np.abs(h - reference).max() < 1e-6 * np.abs(reference).max()
 
 
+@pytest.mark.parametrize("ranks, args", [
+    (1, ["-da_grid_x", 21, "-da_grid_y", 21, "-blister_t_end", 4.8e-5, *NOISY_2D[:4],
+         "-blister_dt", 1.6e-6, *NOISY_2D[6:]]),
+    pytest.param(2, ["-da_grid_x", 41, "-da_grid_y", 41, "-blister_t_end", 1e-2],
+                 marks=pytest.mark.mpi)], ids=["noisy-ILU", "deterministic-ASM"])
+def test_inexact_linear_solves_keep_the_mass(tmp_path, ranks, args):
+    """GMRES to rtol 1e-2 with ILU(2) (the noisy default) or with ASM blocks (the
+    deterministic default on 2 ranks) moves the mass by the linear residual's sum over the
+    h rows; the post-solve correction (AnalyticJacobian.conserve_mass) keeps it to
+    round-off (without it: 1.5e-9 and 1.3e-10 here)."""
+    out = tmp_path / "mass.h5"
+    r = run_cli("-options_file", "options/n0_2d.opts", *args, "-blister_quiet",
+                "-blister_output", out, ranks=ranks, timeout=300)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        mass = f["diagnostics/mass"][:]
+    assert mass.size > 10 and np.abs(mass / mass[0] - 1).max() < 1e-13
+
+
 def test_pyamg_stack_runs_a_noisy_step_sequence(tmp_path):
     args = ["-options_file", "options/n8.opts", "-blister_noise_scheme", "implicit", "-blister_dt", 1e-6,
             "-da_grid_x", 41, "-blister_realizations", 1,
@@ -63,11 +85,6 @@ def test_multigrid_takes_its_levels_from_any_grid_that_halves(tmp_path, args):
     reference = final_heights(tmp_path, "lu", args + ["-options_file", "options/stack_lu.opts"])
     h = final_heights(tmp_path, "mg", args + ["-options_file", "options/stack_mg.opts"])
     assert np.abs(h - reference).max() < 1e-6 * np.abs(reference).max()
-
-
-NOISY_2D = ["-blister_N", 1, "-blister_realizations", 1, "-blister_dt", 1e-9,
-            "-blister_noise_scheme", "implicit", "-blister_noise_dt", 0, "-ts_type", "theta",
-            "-ts_adapt_type", "none"]
 
 
 @pytest.mark.parametrize("ranks, noisy, expected", [

@@ -101,6 +101,9 @@ class AnalyticJacobian:
         self.neighbour = np.full(g.owned_shape[:-1], -1)
         for own, nb in g.boundary_slabs:
             self.neighbour[own] = self.node[nb]
+        self.free = ~problem.boundary  # the nodes conserve_mass shifts
+        self.comm = g.da.comm.tompi4py()
+        self.n_free = self.comm.allreduce(int(self.free.sum()))
         # Faces that carry flux (model.flux_divergence zeroes the closed ones).
         self.open = []
         for axis in range(self.dim):
@@ -292,13 +295,31 @@ class AnalyticJacobian:
             self.refreshed += 1
             self.fresh_its = None
 
+    def conserve_mass(self, ksp, b, x):
+        """KSP post-solve: give the h part of the solution x of J x = b the sum an exact
+        solve gives, sum(b_h)/shift, by an even shift of the free (not pinned) nodes. The h
+        rows are in conservation form, so J maps the sum of the h entries to shift times
+        that sum, and an exact Newton update leaves the mass of the step's start; an
+        inexact one (GMRES to rtol 1e-2 with an incomplete factor, or a factor kept from
+        another shift) moves it by the sum of the linear residual over the h rows/shift
+        (measured without this: 4e-8 over jobs/fig2.sh's noisy run, 1e-10 over its
+        deterministic one). The correction is that small, so Newton's convergence does not
+        see it."""
+        if self.shift is None:
+            return
+        bh = self.grid.owned(b)[..., H]
+        xh = self.grid.owned(x, readonly=False)[..., H]
+        defect = self.comm.allreduce(float(bh.sum()) / self.shift - float(xh.sum()))
+        xh[self.free] += defect / self.n_free
+
 
 def set_analytic_jacobian(ts, problem, rebuild_its=0, newton=None, reuse=0.0):
-    """Give `ts` the analytic IJacobian (SNES then builds no coloring); with rebuild_its > 0
-    the preconditioner gets its own matrix, refreshed after slow linear solves; with
-    reuse > 0 the Jacobian is kept over Newton iterations that barely move h (`newton`:
-    the SNES's NewtonTest)."""
+    """Give `ts` the analytic IJacobian (SNES then builds no coloring) and its linear solves
+    the mass correction (`conserve_mass`); with rebuild_its > 0 the preconditioner gets its
+    own matrix, refreshed after slow linear solves; with reuse > 0 the Jacobian is kept over
+    Newton iterations that barely move h (`newton`: the SNES's NewtonTest)."""
     jac = AnalyticJacobian(problem, rebuild_its, newton, reuse)
     pmat = jac.matrix.duplicate() if rebuild_its else jac.matrix
     ts.setIJacobian(jac, jac.matrix, pmat)
+    ts.getSNES().getKSP().setPostSolve(jac.conserve_mass)
     return jac

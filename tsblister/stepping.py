@@ -174,10 +174,12 @@ def multigrid_levels(pc, grid):
 # loose linear solve costs at most a Newton iteration, and a kept factor then lasts about
 # three times as many solves (81^2 to t = 1e-2: 14 factorizations instead of 45).
 # 2D noisy steps: GMRES with ILU(2) of the block Jacobian, built at every assembled Jacobian
-# (ASM with ILU(2) blocks on several ranks). A noisy step is fixed and short, so its
-# Jacobian is close to the shifted identity on h, and an incomplete factor, whose solves
-# cost a tenth of the LU's, needs few more iterations: 1.3 to 3 times faster per step than
-# the kept LU from 41^2 (dt = 1.6e-6, jobs/fig2.sh) to 321^2 (dt = 1e-9).
+# (ASM with ILU(2) blocks on several ranks). A noisy step is fixed and short (dt h^3/dx^4
+# of order 1 or less, where adaptive deterministic steps reach 10^2 and more), so the
+# shifted identity on h dominates its Jacobian, and an incomplete factor, whose solves
+# cost a tenth of the LU's, needs few more iterations. Per step against the kept LU: 2.1
+# times faster at 41^2 (dt = 1.6e-6, jobs/fig2.sh), 1.4 to 2.1 at 81^2, 1.0 to 1.3 at 161^2
+# and 3.9 at 321^2 (dt = 1e-9), 2.3 to 2.9 at dt = 1e-7 and 1e-6 (docs/performance.md).
 REBUILD_ITS = 6
 BDF_ORDER = 3  # deterministic runs: fewer steps than 2, 4 or 5 on the 2D blister
 KEPT_LU = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "100", "pc_type": "lu"}
@@ -275,8 +277,8 @@ class NewtonTest:
     states), so an absolute residual tolerance is either unreachable or meaningless, and a
     relative one (-snes_rtol, not used) is loose where the first residual is large. The
     update of h is what the solution is judged by. The mass does not depend on htol: the
-    h rows are in conservation form, so no Newton update moves mass (measured: exact to
-    round-off in 1D and 2D noisy runs even at htol 1e-5).
+    h rows are in conservation form, and the analytic Jacobian's KSP post-solve gives every
+    Newton update the mass change of an exact solve (jacobian.AnalyticJacobian.conserve_mass).
     """
 
     def __init__(self, da, htol):

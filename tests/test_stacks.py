@@ -97,7 +97,8 @@ def test_default_2d_stack_follows_the_benchmark_unless_a_solver_is_given(ranks, 
     """Deterministic: GMRES with LU (ASM with LU blocks on 2 ranks); noisy: GMRES with
     ILU(2) (ASM with ILU(2) blocks)."""
     common = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
-              "-blister_t_end", 3e-9, "-blister_quiet", "-ksp_view", *(NOISY_2D if noisy else [])]
+              "-blister_t_end", 3e-9, "-blister_quiet", "-ksp_view",
+              *(NOISY_2D if noisy else [])]
     view = run_cli(*common, ranks=ranks).stdout
     assert "type: gmres" in view and all(e in view for e in expected)
     assert ("type: lu" in view) != noisy

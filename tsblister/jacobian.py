@@ -302,9 +302,9 @@ class AnalyticJacobian:
         that sum, and an exact Newton update leaves the mass of the step's start; an
         inexact one (GMRES to rtol 1e-2 with an incomplete factor, or a factor kept from
         another shift) moves it by the sum of the linear residual over the h rows/shift
-        (measured without this: 4e-8 over jobs/fig2.sh's noisy run, 1e-10 over its
-        deterministic one). The correction is that small, so Newton's convergence does not
-        see it."""
+        (measured without this: 4e-8 over jobs/fig2.sh's noisy run, 1.3e-10 over its
+        deterministic one on 2 ranks). The correction is that small, so Newton's convergence
+        does not see it."""
         if self.shift is None:
             return
         bh = self.grid.owned(b)[..., H]

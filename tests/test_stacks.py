@@ -10,13 +10,14 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
+from tsblister import stepping
 
 TIGHT = ["-blister_newton_kappa", 0]
-KEPT_LU = ["-ksp_type", "gmres", "-ksp_rtol", 1e-2, "-ksp_max_it", 100, "-pc_type", "lu",
-           "-blister_pc_rebuild_its", 6]  # the deterministic 2D default of one rank
-NOISY_2D = ["-blister_N", 1, "-blister_realizations", 1, "-blister_dt", 1e-9,
-            "-blister_noise_scheme", "implicit", "-blister_noise_dt", 0, "-ts_type", "theta",
-            "-ts_adapt_type", "none"]
+# the deterministic 2D default of one rank, given explicitly
+KEPT_LU = [a for key, value in stepping.KEPT_LU.items() for a in (f"-{key}", value)]
+KEPT_LU += ["-blister_pc_rebuild_its", stepping.REBUILD_ITS]
+NOISY_2D = ["-blister_N", 1, "-blister_realizations", 1, "-blister_noise_scheme", "implicit",
+            "-blister_noise_dt", 0, "-ts_type", "theta", "-ts_adapt_type", "none"]  # + -blister_dt
 MODEL_1D = ["-options_file", "options/n0.opts", "-blister_t_end", 1e-5, *TIGHT]
 MODEL_2D = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
             "-blister_t_end", 1e-6, *TIGHT]
@@ -47,8 +48,8 @@ def test_stack_gives_the_lu_solution(tmp_path, model, stack, ranks):
 
 
 @pytest.mark.parametrize("ranks, args", [
-    (1, ["-da_grid_x", 21, "-da_grid_y", 21, "-blister_t_end", 4.8e-5, *NOISY_2D[:4],
-         "-blister_dt", 1.6e-6, *NOISY_2D[6:]]),
+    (1, ["-da_grid_x", 21, "-da_grid_y", 21, "-blister_t_end", 4.8e-5, *NOISY_2D,
+         "-blister_dt", 1.6e-6]),
     pytest.param(2, ["-da_grid_x", 41, "-da_grid_y", 41, "-blister_t_end", 1e-2],
                  marks=pytest.mark.mpi)], ids=["noisy-ILU", "deterministic-ASM"])
 def test_inexact_linear_solves_keep_the_mass(tmp_path, ranks, args):
@@ -98,7 +99,7 @@ def test_default_2d_stack_follows_the_benchmark_unless_a_solver_is_given(ranks, 
     ILU(2) (ASM with ILU(2) blocks)."""
     common = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
               "-blister_t_end", 3e-9, "-blister_quiet", "-ksp_view",
-              *(NOISY_2D if noisy else [])]
+              *(NOISY_2D + ["-blister_dt", 1e-9] if noisy else [])]
     view = run_cli(*common, ranks=ranks).stdout
     assert "type: gmres" in view and all(e in view for e in expected)
     assert ("type: lu" in view) != noisy
@@ -110,12 +111,13 @@ def test_default_2d_stack_follows_the_benchmark_unless_a_solver_is_given(ranks, 
 def test_noisy_default_stack_gives_the_lu_steps(tmp_path, ranks):
     """The noisy 2D default (ILU(2), an inexact preconditioner) follows the same noise path
     as Newton with exact LU solves, to Newton's tolerance."""
-    args = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
-            "-blister_t_end", 2e-8, *NOISY_2D]
+    flat = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
+            "-blister_t_end", 2e-8]
+    args = flat + NOISY_2D + ["-blister_dt", 1e-9]
     reference = final_heights(tmp_path, "lu", args + ["-options_file", "options/stack_lu.opts"])
     h = final_heights(tmp_path, "default", args, ranks=ranks)
     assert np.abs(h - reference).max() < 1e-6 * np.abs(reference).max()
-    assert np.abs(h - final_heights(tmp_path, "flat", args[:-len(NOISY_2D)])).max() > 1e-4
+    assert np.abs(h - final_heights(tmp_path, "flat", flat)).max() > 1e-4
 
 
 def test_a_second_simulation_does_not_inherit_the_first_ones_stack(petsc_options):

@@ -182,13 +182,12 @@ def multigrid_levels(pc, grid):
 # and 3.9 at 321^2 (dt = 1e-9), 2.3 to 2.9 at dt = 1e-7 and 1e-6 (docs/performance.md).
 REBUILD_ITS = 6
 BDF_ORDER = 3  # deterministic runs: fewer steps than 2, 4 or 5 on the 2D blister
-KEPT_LU = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "100", "pc_type": "lu"}
-ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "200", "pc_type": "asm",
-       "pc_asm_overlap": "12", "sub_pc_type": "lu"}
-NOISY_ILU = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "200", "pc_type": "ilu",
-             "pc_factor_levels": "2"}
-NOISY_ASM = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "200", "pc_type": "asm",
-             "pc_asm_overlap": "4", "sub_pc_type": "ilu", "sub_pc_factor_levels": "2"}
+GMRES = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "200"}
+KEPT_LU = {**GMRES, "ksp_max_it": "100", "pc_type": "lu"}
+ASM = {**GMRES, "pc_type": "asm", "pc_asm_overlap": "12", "sub_pc_type": "lu"}
+NOISY_ILU = {**GMRES, "pc_type": "ilu", "pc_factor_levels": "2"}
+NOISY_ASM = {**GMRES, "pc_type": "asm", "pc_asm_overlap": "4", "sub_pc_type": "ilu",
+             "sub_pc_factor_levels": "2"}
 
 
 BLOCK_PCS = ("lu", "asm", "bjacobi", "redundant", "ilu", "none")
@@ -214,8 +213,11 @@ def default_linear_solver(ksp, grid, defaults, noisy=False):
         return False
     parallel = grid.da.comm.getSize() > 1
     if grid.dim == 2:
-        stacks = (NOISY_ASM, NOISY_ILU) if noisy else (ASM, KEPT_LU)
-        for key, value in stacks[0 if parallel else 1].items():
+        if noisy:
+            stack = NOISY_ASM if parallel else NOISY_ILU
+        else:
+            stack = ASM if parallel else KEPT_LU
+        for key, value in stack.items():
             defaults.set(key, value)
         return not noisy
     ksp.setType(PETSc.KSP.Type.PREONLY)

@@ -4,9 +4,10 @@
     python bench/bench.py --quick --out -   # a smoke test of every part (a few minutes; stdout)
 
 1. Cost of a noisy step per grid and solver stack (1 rank; in 2D "default" is the noisy
-   default, GMRES + ILU(2)): wall time per step after one warm-up step, Newton and Krylov
-   iterations per step, failed Newton solves, peak memory. The growth of the cost per step
-   with the unknowns, per stack, from the second to the last 2D grid (81^2 to 321^2).
+   default, GMRES right-preconditioned by a kept ILU(2)): wall time per step after one
+   warm-up step, Newton and Krylov iterations per step, failed Newton solves, peak memory.
+   The growth of the cost per step with the unknowns, per stack, from the second to the
+   last 2D grid (81^2 to 321^2).
 2. Deterministic runs against SciPy's solve_ivp(method="BDF", jac_sparsity=...) on the
    same grid, initial condition and tolerances (bench/scipy_reference.py, in its own
    process), tsblister on 1 and 2 ranks, with the largest relative difference of H(t).
@@ -33,6 +34,8 @@ BIN = Path(sys.executable).parent
 
 STACKS = {
     "default": [],
+    "ILU(2) rebuilt at every Jacobian, left-preconditioned (the noisy default of 2e1707e)": [
+        "-ksp_pc_side", "left", "-blister_pc_rebuild_its", "0"],
     "kept LU + GMRES (the deterministic default)": [
         "-ksp_type", "gmres", "-ksp_rtol", "1e-2", "-ksp_max_it", "100", "-pc_type", "lu",
         "-blister_pc_rebuild_its", "6"],
@@ -199,7 +202,7 @@ def section_ranks(quick, timeout):
     n, steps = (41, 3) if quick else (161, 5)
     lines = [f"### 2D {n}^2 noisy step (N = 1, dt = 1e-9): 1 rank against 2 ranks", "",
              "| stack | 1 rank ms/step | 2 ranks ms/step | speed-up |", "|---|---|---|---|"]
-    stacks = {"default (1 rank: ILU(2); 2 ranks: ASM + ILU(2) blocks)": [],
+    stacks = {"default (kept ILU(2); 2 ranks: ASM + ILU(2) blocks)": [],
               "MG (Galerkin)": STACKS["MG (Galerkin)"]}
     for name, extra in stacks.items():
         one = run_case(noisy_args(2, n, steps) + extra, timeout=timeout)

@@ -89,14 +89,15 @@ def test_multigrid_takes_its_levels_from_any_grid_that_halves(tmp_path, args):
 
 
 @pytest.mark.parametrize("ranks, noisy, expected", [
-    (1, False, ["type: lu"]), pytest.param(2, False, ["type: asm"], marks=pytest.mark.mpi),
-    (1, True, ["type: ilu", "2 levels of fill"]),
-    pytest.param(2, True, ["type: asm", "type: ilu", "2 levels of fill"],
+    (1, False, ["type: lu", "left preconditioning"]),
+    pytest.param(2, False, ["type: asm"], marks=pytest.mark.mpi),
+    (1, True, ["type: ilu", "2 levels of fill", "right preconditioning"]),
+    pytest.param(2, True, ["type: asm", "type: ilu", "2 levels of fill", "right preconditioning"],
                  marks=pytest.mark.mpi)])
 def test_default_2d_stack_follows_the_benchmark_unless_a_solver_is_given(ranks, noisy,
                                                                          expected):
-    """Deterministic: GMRES with LU (ASM with LU blocks on 2 ranks); noisy: GMRES with
-    ILU(2) (ASM with ILU(2) blocks)."""
+    """Deterministic: GMRES with LU (ASM with LU blocks on 2 ranks); noisy: GMRES
+    preconditioned on the right by ILU(2) (ASM with ILU(2) blocks)."""
     common = ["-options_file", "options/n0_2d.opts", "-da_grid_x", 17, "-da_grid_y", 17,
               "-blister_t_end", 3e-9, "-blister_quiet", "-ksp_view",
               *(NOISY_2D + ["-blister_dt", 1e-9] if noisy else [])]
@@ -158,10 +159,12 @@ def test_a_failed_linear_solve_rebuilds_the_lagged_preconditioner(tmp_path):
         assert f["interventions/snes_failures"][-1] > 0  # the path still meets the failure
 
 
-def test_the_kept_preconditioner_is_rebuilt_after_slow_solves_only(petsc_options):
-    """The 2D default keeps the preconditioner's matrix over Newton iterations and steps
-    and refreshes it only after a linear solve of more than REBUILD_ITS iterations: fewer
-    factorizations than Jacobians, and no solve much slower than the threshold."""
+@pytest.mark.parametrize("noisy", [False, True], ids=["deterministic", "noisy"])
+def test_the_kept_preconditioner_is_rebuilt_after_slow_solves_only(petsc_options, noisy):
+    """The 2D defaults keep the preconditioner's matrix over Newton iterations and steps
+    and refresh it only after a linear solve of REBUILD_ITS (noisy: NOISY_REBUILD_ITS)
+    iterations more than the first after the last refresh: fewer factorizations than
+    Jacobians, and no solve much slower than the threshold."""
     from petsc4py import PETSc
 
     from tsblister.options import read_options
@@ -169,8 +172,13 @@ def test_the_kept_preconditioner_is_rebuilt_after_slow_solves_only(petsc_options
     from tsblister.stepping import REBUILD_ITS
 
     petsc_options(da_grid_x=17, da_grid_y=17)
-    sim = Simulation(PETSc.COMM_SELF, read_options({"blister_dim": "2", "blister_t_end": "1e-6",
-                                                    "blister_quiet": "1"}))
+    noise = {"blister_N": "1", "blister_dt": "1e-9", "blister_t_end": "3e-8",
+             "blister_noise_scheme": "implicit", "blister_realizations": "1",
+             "blister_noise_dt": "0", "ts_type": "theta", "ts_adapt_type": "none"}
+    sim = Simulation(PETSc.COMM_SELF, read_options({
+        "blister_dim": "2", "blister_t_end": "1e-6", "blister_quiet": "1",
+        **(noise if noisy else {})}))
+    assert sim.ts.getSNES().getKSP().getPC().getType() == ("ilu" if noisy else "lu")
     jac = sim.ts.getIJacobian()[2][0]
     its = []
     sim.ts.getSNES().getKSP().setMonitor(lambda ksp, it, rnorm: its.append(it) if it else None)
@@ -182,11 +190,25 @@ def test_the_kept_preconditioner_is_rebuilt_after_slow_solves_only(petsc_options
 
 @pytest.mark.parametrize("args, message", [
     (["-ksp_type", "preonly", "-pc_type", "lu", "-blister_pc_rebuild_its", 4], "preonly"),
-    (["-blister_jacobian", "fd", "-blister_pc_rebuild_its", 4], "analytic")])
+    (["-blister_jacobian", "fd", "-blister_pc_rebuild_its", 4], "analytic"),
+    (["-ksp_type", "gmres", "-pc_type", "mg", "-pc_mg_galerkin", "pmat",
+      "-blister_pc_rebuild_its", 2], "-pc_mg_galerkin pmat"),
+    (["-ksp_type", "gmres", "-pc_type", "mg", "-pc_mg_galerkin", "none"], "-pc_mg_galerkin none")])
 def test_a_kept_preconditioner_refuses_what_it_cannot_run(args, message):
     r = run_cli("-options_file", "options/n0_2d.opts", "-da_grid_x", 9, "-da_grid_y", 9,
                 "-blister_t_end", 1e-8, "-blister_quiet", *args)
     assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_multigrid_gets_galerkin_coarse_operators_unless_told(tmp_path):
+    """-pc_type mg alone (PETSc's default would rediscretize on the coarse DMDAs, for which
+    there is no residual) and with a kept preconditioner matrix: -pc_mg_galerkin both, and
+    the LU solution."""
+    reference = final_heights(tmp_path, "lu", MODEL_2D + ["-options_file", "options/stack_lu.opts"])
+    for name, extra in (("plain", []), ("kept", ["-blister_pc_rebuild_its", 2])):
+        h = final_heights(tmp_path, name, MODEL_2D + ["-ksp_type", "gmres", "-ksp_rtol", 1e-8,
+                                                      "-pc_type", "mg", *extra])
+        assert np.abs(h - reference).max() < 1e-6 * np.abs(reference).max()
 
 
 def newton_run(petsc_options, kappa, **params):

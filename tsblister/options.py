@@ -88,7 +88,7 @@ OPTIONS = (
            "linear solve that failed or took this many iterations more than the first solve "
            "after the last rebuild (0: rebuild it at every Jacobian, as "
            "-snes_lag_preconditioner says; -1: 6 with the 2D deterministic default stacks, "
-           "else 0)",
+           "2 with the noisy ones, else 0)",
            check=(lambda v: v >= -1, "must be >= -1"), role="run"),
     # adhesion (docs/numerics.md: sign convention)
     Option("vdw", "real", 0.0, "van der Waals strength Gamma = A L^4/(B h0^4): p += Gamma/(3 h^3)",

@@ -22,8 +22,8 @@ Defaults are set here and everything can be overridden from an options file
   coloring of the DMDA stencil, SNES colors the DM matrix), in 3 x 3 node blocks (BAIJ) in
   2D, and kept over Newton iterations that barely move h (-blister_jacobian_reuse). Linear
   solver: the stack docs/performance.md found fastest (`default_linear_solver`),
-  unless -ksp_type or -pc_type say otherwise; in 2D deterministic runs its preconditioner is
-  kept over Newton iterations and steps (-blister_pc_rebuild_its).
+  unless -ksp_type or -pc_type say otherwise; in 2D its preconditioner is kept over Newton
+  iterations and steps (-blister_pc_rebuild_its).
 - A failed Newton solve is retried with a smaller step (TSAdapt), without limit on the
   count; the run stops when the step falls below -ts_adapt_dt_min.
 """
@@ -96,10 +96,10 @@ def make_ts(problem, params):
     if not noisy:
         defaults.set("ts_bdf_order", str(BDF_ORDER))
     block_matrices(problem.grid)
-    kept = default_linear_solver(snes.getKSP(), problem.grid, defaults, noisy)
+    kept_its = default_linear_solver(snes.getKSP(), problem.grid, defaults, noisy)
     rebuild_its = params["pc_rebuild_its"]
     if rebuild_its < 0:
-        rebuild_its = REBUILD_ITS if kept and params["jacobian"] == "analytic" else 0
+        rebuild_its = kept_its if params["jacobian"] == "analytic" else 0
     if params["jacobian"] == "analytic":
         from .jacobian import set_analytic_jacobian
         set_analytic_jacobian(ts, problem, rebuild_its, test, params["jacobian_reuse"])
@@ -110,6 +110,7 @@ def make_ts(problem, params):
         # The coloring of periodic DMDAs is only right for some node counts; coloring
         # through the assembled matrix structure is right for all.
         defaults.set("snes_fd_color_use_mat", "1")
+    galerkin_multigrid(defaults, rebuild_its)
     ts.setFromOptions()
     if noisy and ts.getType() in ONE_STEP and not PETSc.Options().hasName("ts_theta_endpoint"):
         # With noise, solve for the end point of a theta step, so that the accepted state is
@@ -128,6 +129,26 @@ def make_ts(problem, params):
         test.step_tolerance = (params["newton_kappa"] * atol, params["newton_kappa"] * rtol)
     restrict_tolerances_to_h(ts, da)
     return ts, defaults
+
+
+def galerkin_multigrid(defaults, kept):
+    """-pc_type mg: the coarse operators come from Galerkin products (-pc_mg_galerkin both
+    unless given), since the problem has no coarse-grid residual to rediscretize on (PCMG
+    would call the residual with a coarse vector). `pmat` suffices while the operator is
+    the preconditioner's matrix, not with a kept preconditioner (`kept` > 0)."""
+    opts = PETSc.Options()
+    if opts.getString("pc_type", "") != "mg":
+        return
+    if not opts.hasName("pc_mg_galerkin"):
+        defaults.set("pc_mg_galerkin", "both")
+        return
+    value = opts.getString("pc_mg_galerkin") or "both"
+    if value == "both" or (value == "pmat" and not kept):
+        return
+    need = ("both (-blister_pc_rebuild_its keeps a separate preconditioner matrix)" if kept
+            else "pmat or both")
+    raise InputError(f"-pc_mg_galerkin {value}: the coarse operators must be Galerkin products "
+                     f"(tsblister has no coarse-grid residual); use -pc_mg_galerkin {need}")
 
 
 MG_LEVELS = 4  # at most, when -pc_mg_levels is not given (docs/performance.md measured 4)
@@ -173,20 +194,25 @@ def multigrid_levels(pc, grid):
 # GMRES stops at rtol 1e-2: NewtonTest judges the update by its measured contraction, so a
 # loose linear solve costs at most a Newton iteration, and a kept factor then lasts about
 # three times as many solves (81^2 to t = 1e-2: 14 factorizations instead of 45).
-# 2D noisy steps: GMRES with ILU(2) of the block Jacobian, built at every assembled Jacobian
-# (ASM with ILU(2) blocks on several ranks). A noisy step is fixed and short (dt h^3/dx^4
-# of order 1 or less, where adaptive deterministic steps reach 10^2 and more), so the
-# shifted identity on h dominates its Jacobian, and an incomplete factor, whose solves
-# cost a tenth of the LU's, needs few more iterations. Per step against the kept LU: 2.1
-# times faster at 41^2 (dt = 1.6e-6, jobs/fig2.sh), 1.4 to 2.1 at 81^2, 1.0 to 1.3 at 161^2
-# and 3.9 at 321^2 (dt = 1e-9), 2.3 to 2.9 at dt = 1e-7 and 1e-6 (docs/performance.md).
+# 2D noisy steps: GMRES with ILU(2) of the block Jacobian (ASM with ILU(2) blocks on
+# several ranks), the factor kept as the LU is, until a solve takes NOISY_REBUILD_ITS
+# iterations more. A noisy step is fixed and short (dt h^3/dx^4 of order 1 or less, where
+# adaptive deterministic steps reach 10^2 and more), so the shifted identity on h dominates
+# its Jacobian: an incomplete factor, whose solves cost a tenth of the LU's, needs few more
+# iterations, and one factor serves tens of steps. GMRES is preconditioned on the right, so
+# that rtol applies to the true residual, whose h rows (shift times the error in h) weigh
+# most; on the left it applies to the preconditioned residual, an error estimate dominated
+# by p (10^4 to 10^8 times h), and at 321^2 Newton then took 7 to 14 iterations a step
+# instead of 6 (docs/performance.md).
 REBUILD_ITS = 6
+NOISY_REBUILD_ITS = 2
 BDF_ORDER = 3  # deterministic runs: fewer steps than 2, 4 or 5 on the 2D blister
 GMRES = {"ksp_type": "gmres", "ksp_rtol": "1e-2", "ksp_max_it": "200"}
 KEPT_LU = {**GMRES, "ksp_max_it": "100", "pc_type": "lu"}
 ASM = {**GMRES, "pc_type": "asm", "pc_asm_overlap": "12", "sub_pc_type": "lu"}
-NOISY_ILU = {**GMRES, "pc_type": "ilu", "pc_factor_levels": "2"}
-NOISY_ASM = {**GMRES, "pc_type": "asm", "pc_asm_overlap": "4", "sub_pc_type": "ilu",
+NOISY_GMRES = {**GMRES, "ksp_pc_side": "right"}
+NOISY_ILU = {**NOISY_GMRES, "pc_type": "ilu", "pc_factor_levels": "2"}
+NOISY_ASM = {**NOISY_GMRES, "pc_type": "asm", "pc_asm_overlap": "4", "sub_pc_type": "ilu",
              "sub_pc_factor_levels": "2"}
 
 
@@ -206,11 +232,11 @@ def block_matrices(grid):
 def default_linear_solver(ksp, grid, defaults, noisy=False):
     """Set the default stack of the grid's dimension, rank count and, in 2D, noise (2D:
     through `defaults`, since petsc4py cannot set the sub-solver options on the objects); a
-    given -ksp_type or -pc_type replaces the whole default. True if the stack set is one
-    whose preconditioner is kept over Newton iterations and steps (the 2D LU stacks)."""
+    given -ksp_type or -pc_type replaces the whole default. Returns the stack's
+    -blister_pc_rebuild_its (0: its preconditioner is rebuilt at every Jacobian)."""
     opts = PETSc.Options()
     if opts.hasName("ksp_type") or opts.hasName("pc_type"):
-        return False
+        return 0
     parallel = grid.da.comm.getSize() > 1
     if grid.dim == 2:
         if noisy:
@@ -219,10 +245,10 @@ def default_linear_solver(ksp, grid, defaults, noisy=False):
             stack = ASM if parallel else KEPT_LU
         for key, value in stack.items():
             defaults.set(key, value)
-        return not noisy
+        return NOISY_REBUILD_ITS if noisy else REBUILD_ITS
     ksp.setType(PETSc.KSP.Type.PREONLY)
     ksp.getPC().setType(PETSc.PC.Type.REDUNDANT if parallel else PETSc.PC.Type.LU)
-    return False
+    return 0
 
 
 def fixed_step_for_noise(defaults):

@@ -172,12 +172,10 @@ def test_the_kept_preconditioner_is_rebuilt_after_slow_solves_only(petsc_options
     from tsblister.stepping import REBUILD_ITS
 
     petsc_options(da_grid_x=17, da_grid_y=17)
-    noise = {"blister_N": "1", "blister_dt": "1e-9", "blister_t_end": "3e-8",
-             "blister_noise_scheme": "implicit", "blister_realizations": "1",
-             "blister_noise_dt": "0", "ts_type": "theta", "ts_adapt_type": "none"}
+    noise = NOISY_2D + ["-blister_dt", 1e-9, "-blister_t_end", 3e-8]
     sim = Simulation(PETSc.COMM_SELF, read_options({
         "blister_dim": "2", "blister_t_end": "1e-6", "blister_quiet": "1",
-        **(noise if noisy else {})}))
+        **({k[1:]: str(v) for k, v in zip(noise[::2], noise[1::2])} if noisy else {})}))
     assert sim.ts.getSNES().getKSP().getPC().getType() == ("ilu" if noisy else "lu")
     jac = sim.ts.getIJacobian()[2][0]
     its = []

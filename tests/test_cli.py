@@ -26,6 +26,8 @@ SHORT = ["-da_grid_x", 41, "-blister_t_end", 1e-5, "-blister_nsave", 4, "-bliste
      "-pc_mg_levels 4: 11 nodes per side do not halve 3 times"),
     (["-da_grid_x", "100", "-options_file", ROOT / "options/stack_mg.opts"],
      "-pc_type mg: 100 nodes do not halve even once"),
+    (["-blister_jacobian", "fd", "-blister_jacobian_pattern", "exact"],
+     "-blister_jacobian_pattern exact: needs -blister_jacobian analytic"),
 ])
 def test_bad_input_one_line_no_file(tmp_path, args, needle):
     out = tmp_path / "out.h5"

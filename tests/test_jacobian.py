@@ -258,3 +258,25 @@ def test_same_run_as_fd(tmp_path):
     for H_, h_ in ((H_an, h_an), (H_an2, h_an2)):
         np.testing.assert_allclose(H_, H_fd, rtol=1e-9, atol=0)
         assert np.abs(h_ - h_fd).max() < 1e-9 * np.abs(h_fd).max()
+
+
+@pytest.mark.parametrize("bc", ["pinned", "periodic"])
+@pytest.mark.parametrize("dim", [1, 2])
+def test_multigrids_pattern_is_the_same_matrix_without_the_explicit_zeros(petsc_options,
+                                                                         dim, bc):
+    """-blister_jacobian_pattern exact (full_stencil=False) stores the Jacobian's own
+    entries only: the same AIJ matrix as the full stencil's (to round-off), in at most 60%
+    of the entries."""
+    model = build(petsc_options, dim, bc, "entropy")
+    model.grid.da.setMatType(PETSc.Mat.Type.AIJ)
+    U = with_noise(model, state(model, "noisy"))
+    mats = []
+    for full in (True, False):
+        jac = AnalyticJacobian(model, full_stencil=full)
+        jac.assemble(U, SHIFT, jac.matrix)
+        mats.append(jac.matrix)
+    stored = [m.getInfo()["nz_used"] for m in mats]
+    full, exact = (m.convert("dense").getDenseArray() for m in mats)
+    row_scale = np.abs(full).max(axis=1, keepdims=True)  # COO sums repeats in another order
+    assert np.all(np.abs(full - exact) <= 1e-14 * row_scale)
+    assert np.count_nonzero(exact) <= stored[1] < 0.6 * stored[0]

@@ -81,7 +81,7 @@ def test_pyamg_stack_runs_a_noisy_step_sequence(tmp_path):
     ["-options_file", "options/n0_2d.opts", "-da_grid_x", 21, "-da_grid_y", 21,
      "-blister_t_end", 1e-6, *TIGHT]], ids=["1D-101", "1D-257", "2D-21"])
 def test_multigrid_takes_its_levels_from_any_grid_that_halves(tmp_path, args):
-    """stack_mg.opts without -pc_mg_levels: 101 nodes (3 levels), 257 (4), 21^2 (3) give
+    """stack_mg.opts without -pc_mg_levels: 101 nodes (3 levels), 257 (7), 21^2 (3) give
     the LU solution."""
     reference = final_heights(tmp_path, "lu", args + ["-options_file", "options/stack_lu.opts"])
     h = final_heights(tmp_path, "mg", args + ["-options_file", "options/stack_mg.opts"])

@@ -7,10 +7,11 @@ pressure, the Ito drift and the faded implicit noise source (noise.FaceNoise.sou
 
 The sparsity pattern is built once, in DMDA ghosted-local indices, as COO entries that may
 repeat (PETSc sums repeated entries): each face contributes its own entries to its two nodes'
-h rows. Explicit zeros complete the DMDA's full stencil, the pattern of the FD matrix (the
-LU factorization is about twice as slow on the sparser exact pattern). Every call then only
-computes the values with numpy and hands them to Mat.setValuesCOO. Only owned rows are assembled; columns may be ghost nodes. The NaN domain
-check of the residual (h <= 0) has no derivative and is ignored.
+h rows. Explicit zeros complete the DMDA's full stencil, the pattern of the FD matrix (LU is
+about twice as slow on the sparser exact pattern), unless -blister_jacobian_pattern exact
+leaves them out (multigrid). Every call then only computes the values with numpy and hands
+them to Mat.setValuesCOO. Only owned rows are assembled; columns may be ghost nodes.
+The NaN domain check of the residual (h <= 0) has no derivative and is ignored.
 """
 
 import numpy as np
@@ -74,8 +75,8 @@ class AnalyticJacobian:
     """TS IJacobian callback with its matrix (`matrix`, from the DMDA: AIJ filled by COO,
     BAIJ by block CSR)."""
 
-    def __init__(self, problem, rebuild_its=0, newton=None, reuse=0.0):
-        self.problem = problem
+    def __init__(self, problem, rebuild_its=0, newton=None, reuse=0.0, full_stencil=True):
+        self.problem, self.full_stencil = problem, full_stencil
         self.rebuild_its, self.refreshed, self.fresh_its = rebuild_its, 0, None
         self.newton, self.reuse = newton, reuse
         self.assembled, self.shift = 0, None
@@ -207,7 +208,7 @@ class AnalyticJacobian:
         points = [self.node[core]] + [_shifted(self.node, axis, offset)
                                       for axis in range(self.dim) for offset in (-1, 1)]
         c = self.node[core].ravel()
-        for nb in points:
+        for nb in points if self.full_stencil else ():
             ok = nb.ravel() >= 0
             for rf in range(3):
                 for cf in range(3):
@@ -313,12 +314,14 @@ class AnalyticJacobian:
         xh[self.free] += defect / self.n_free
 
 
-def set_analytic_jacobian(ts, problem, rebuild_its=0, newton=None, reuse=0.0):
+def set_analytic_jacobian(ts, problem, rebuild_its=0, newton=None, reuse=0.0,
+                          full_stencil=True):
     """Give `ts` the analytic IJacobian (SNES then builds no coloring) and its linear solves
     the mass correction (`conserve_mass`); with rebuild_its > 0 the preconditioner gets its
     own matrix, refreshed after slow linear solves; with reuse > 0 the Jacobian is kept over
-    Newton iterations that barely move h (`newton`: the SNES's NewtonTest)."""
-    jac = AnalyticJacobian(problem, rebuild_its, newton, reuse)
+    Newton iterations that barely move h (`newton`: the SNES's NewtonTest); full_stencil
+    False leaves out the explicit zeros."""
+    jac = AnalyticJacobian(problem, rebuild_its, newton, reuse, full_stencil)
     pmat = jac.matrix.duplicate() if rebuild_its else jac.matrix
     ts.setIJacobian(jac, jac.matrix, pmat)
     ts.getSNES().getKSP().setPostSolve(jac.conserve_mass)

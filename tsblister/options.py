@@ -78,6 +78,12 @@ OPTIONS = (
            "times the step's error tolerance, ts_atol + ts_rtol max |h| (Hairer and Wanner's "
            "kappa: the iteration error then stays below the truncation error; 0: htol only)",
            check=_nonnegative(), role="run"),
+    Option("jacobian_pattern", "choice", "full",
+           "analytic Jacobian's AIJ entries: full (the DMDA stencil, explicit zeros "
+           "included: LU and SOR run on its node triples as I-nodes, twice as fast) or exact "
+           "(its own entries, about half: faster products and Galerkin coarse operators for "
+           "multigrid with point-block smoothers, options/stack_mg.opts)",
+           choices=("full", "exact"), role="run"),
     Option("jacobian_reuse", "real", 1e-3,
            "analytic Jacobian: keep the last Newton iteration's Jacobian when that iteration "
            "moved h by at most this * max |h| (0: assemble it at every iteration)",

@@ -102,10 +102,13 @@ def make_ts(problem, params):
         rebuild_its = kept_its if params["jacobian"] == "analytic" else 0
     if params["jacobian"] == "analytic":
         from .jacobian import set_analytic_jacobian
-        set_analytic_jacobian(ts, problem, rebuild_its, test, params["jacobian_reuse"])
+        set_analytic_jacobian(ts, problem, rebuild_its, test, params["jacobian_reuse"],
+                              params["jacobian_pattern"] == "full")
     elif rebuild_its:
         raise InputError(f"-blister_pc_rebuild_its {rebuild_its}: needs -blister_jacobian "
                          "analytic")
+    elif params["jacobian_pattern"] != "full":
+        raise InputError("-blister_jacobian_pattern exact: needs -blister_jacobian analytic")
     elif problem.grid.periodic:
         # The coloring of periodic DMDAs is only right for some node counts; coloring
         # through the assembled matrix structure is right for all.
@@ -151,20 +154,17 @@ def galerkin_multigrid(defaults, kept):
                      f"(tsblister has no coarse-grid residual); use -pc_mg_galerkin {need}")
 
 
-MG_LEVELS = 4  # at most, when -pc_mg_levels is not given (docs/performance.md measured 4)
-
-
 def multigrid_levels(pc, grid):
-    """PCMG coarsens the DMDA by halving. Without -pc_mg_levels, take the most levels (up
-    to MG_LEVELS) the grid halves to, at least 4 cells a side on the coarsest; refuse, with
-    one line, levels the grid cannot give (PETSc would stop with an error code at the first
-    solve)."""
+    """PCMG coarsens the DMDA by halving. Without -pc_mg_levels, take as many levels as
+    the grid halves to with at least 4 cells a side on the coarsest, so the coarse solve
+    stays small on fine grids; refuse, with one line, levels the grid cannot give (PETSc
+    would stop with an error code at the first solve)."""
     if pc.getType() != PETSc.PC.Type.MG:
         return
     opts = PETSc.Options(pc.getOptionsPrefix() or "")
     cells = [n if grid.periodic else n - 1 for n in grid.sizes]
     if not opts.hasName("pc_mg_levels"):
-        fits = [k for k in range(1, MG_LEVELS + 1)
+        fits = [k for k in range(1, max(cells).bit_length() + 1)
                 if all(c % 2 ** (k - 1) == 0 and c // 2 ** (k - 1) >= 4 for c in cells)]
         if max(fits, default=1) < 2:
             raise InputError(f"-pc_type mg: {'x'.join(map(str, grid.sizes))} nodes do not "

@@ -88,6 +88,24 @@ def test_multigrid_takes_its_levels_from_any_grid_that_halves(tmp_path, args):
     assert np.abs(h - reference).max() < 1e-6 * np.abs(reference).max()
 
 
+@pytest.mark.parametrize("dim, nodes, bc, levels", [
+    (1, 101, "pinned", 3), (1, 257, "pinned", 7), (2, 21, "pinned", 3), (2, 81, "pinned", 5),
+    (2, 321, "pinned", 7), (2, 64, "periodic", 5)])
+def test_multigrid_coarsens_to_at_least_4_cells(petsc_options, dim, nodes, bc, levels):
+    """Without -pc_mg_levels: as many levels as the cells halve to, 4 to 7 cells a side
+    left on the coarsest."""
+    from petsc4py import PETSc
+
+    from tsblister.grid import Grid
+
+    petsc_options(da_grid_x=nodes, da_grid_y=nodes)
+    grid = Grid(PETSc.COMM_SELF, dim, 1.0, bc, default_nodes=nodes)
+    pc = PETSc.PC().create(PETSc.COMM_SELF)
+    pc.setType(PETSc.PC.Type.MG)
+    stepping.multigrid_levels(pc, grid)
+    assert pc.getMGLevels() == levels
+
+
 @pytest.mark.parametrize("ranks, noisy, expected", [
     (1, False, ["type: lu", "left preconditioning"]),
     pytest.param(2, False, ["type: asm"], marks=pytest.mark.mpi),

@@ -80,9 +80,10 @@ OPTIONS = (
            check=_nonnegative(), role="run"),
     Option("jacobian_pattern", "choice", "full",
            "analytic Jacobian's AIJ entries: full (the DMDA stencil, explicit zeros "
-           "included: LU and SOR run on its node triples as I-nodes, twice as fast) or exact "
-           "(its own entries, about half: faster products and Galerkin coarse operators for "
-           "multigrid with point-block smoothers, options/stack_mg.opts)",
+           "included: LU factors a node's rows as one I-node, twice as fast, and SOR smooths "
+           "them as a block) or exact (its own entries, about half: faster products and "
+           "Galerkin coarse operators for multigrid with point-block smoothers, "
+           "options/stack_mg.opts)",
            choices=("full", "exact"), role="run"),
     Option("jacobian_reuse", "real", 1e-3,
            "analytic Jacobian: keep the last Newton iteration's Jacobian when that iteration "

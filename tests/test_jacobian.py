@@ -264,15 +264,14 @@ def test_same_run_as_fd(tmp_path):
 @pytest.mark.parametrize("dim", [1, 2])
 def test_multigrids_pattern_is_the_same_matrix_without_the_explicit_zeros(petsc_options,
                                                                          dim, bc):
-    """-blister_jacobian_pattern exact (full_stencil=False) stores the Jacobian's own
-    entries only: the same AIJ matrix as the full stencil's (to round-off), in at most 60%
-    of the entries."""
-    model = build(petsc_options, dim, bc, "entropy")
-    model.grid.da.setMatType(PETSc.Mat.Type.AIJ)
-    U = with_noise(model, state(model, "noisy"))
+    """-blister_jacobian_pattern exact stores the Jacobian's own entries only: the same AIJ
+    matrix as the full stencil's (to round-off), in at most 60% of the entries."""
     mats = []
-    for full in (True, False):
-        jac = AnalyticJacobian(model, full_stencil=full)
+    for pattern in ("full", "exact"):
+        model = build(petsc_options, dim, bc, "entropy", jacobian_pattern=pattern)
+        model.grid.da.setMatType(PETSc.Mat.Type.AIJ)
+        U = with_noise(model, state(model, "noisy"))  # the noise source, before the Jacobian
+        jac = AnalyticJacobian(model)
         jac.assemble(U, SHIFT, jac.matrix)
         mats.append(jac.matrix)
     stored = [m.getInfo()["nz_used"] for m in mats]

@@ -75,8 +75,9 @@ class AnalyticJacobian:
     """TS IJacobian callback with its matrix (`matrix`, from the DMDA: AIJ filled by COO,
     BAIJ by block CSR)."""
 
-    def __init__(self, problem, rebuild_its=0, newton=None, reuse=0.0, full_stencil=True):
-        self.problem, self.full_stencil = problem, full_stencil
+    def __init__(self, problem, rebuild_its=0, newton=None, reuse=0.0):
+        self.problem = problem
+        self.full_stencil = problem.params["jacobian_pattern"] == "full"
         self.rebuild_its, self.refreshed, self.fresh_its = rebuild_its, 0, None
         self.newton, self.reuse = newton, reuse
         self.assembled, self.shift = 0, None
@@ -314,14 +315,12 @@ class AnalyticJacobian:
         xh[self.free] += defect / self.n_free
 
 
-def set_analytic_jacobian(ts, problem, rebuild_its=0, newton=None, reuse=0.0,
-                          full_stencil=True):
+def set_analytic_jacobian(ts, problem, rebuild_its=0, newton=None, reuse=0.0):
     """Give `ts` the analytic IJacobian (SNES then builds no coloring) and its linear solves
     the mass correction (`conserve_mass`); with rebuild_its > 0 the preconditioner gets its
     own matrix, refreshed after slow linear solves; with reuse > 0 the Jacobian is kept over
-    Newton iterations that barely move h (`newton`: the SNES's NewtonTest); full_stencil
-    False leaves out the explicit zeros."""
-    jac = AnalyticJacobian(problem, rebuild_its, newton, reuse, full_stencil)
+    Newton iterations that barely move h (`newton`: the SNES's NewtonTest)."""
+    jac = AnalyticJacobian(problem, rebuild_its, newton, reuse)
     pmat = jac.matrix.duplicate() if rebuild_its else jac.matrix
     ts.setIJacobian(jac, jac.matrix, pmat)
     ts.getSNES().getKSP().setPostSolve(jac.conserve_mass)

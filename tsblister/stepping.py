@@ -102,8 +102,7 @@ def make_ts(problem, params):
         rebuild_its = kept_its if params["jacobian"] == "analytic" else 0
     if params["jacobian"] == "analytic":
         from .jacobian import set_analytic_jacobian
-        set_analytic_jacobian(ts, problem, rebuild_its, test, params["jacobian_reuse"],
-                              params["jacobian_pattern"] == "full")
+        set_analytic_jacobian(ts, problem, rebuild_its, test, params["jacobian_reuse"])
     elif rebuild_its:
         raise InputError(f"-blister_pc_rebuild_its {rebuild_its}: needs -blister_jacobian "
                          "analytic")

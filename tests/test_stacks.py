@@ -277,3 +277,63 @@ def test_newton_keeps_its_jacobian_over_iterations_that_barely_move_h(petsc_opti
                                             newton_htol=htol, **NOISY)
     assert kept_assembled < 0.9 * fresh_assembled
     assert np.abs(kept - fresh).max() <= steps * 2 * htol * np.abs(fresh).max()
+
+
+class _Newton:
+    """The parts of a SNES that stepping.NewtonTest reads: the tolerances, the solution,
+    and the last update (set by `update`, in h only)."""
+
+    def __init__(self, max_it=50):
+        from petsc4py import PETSc
+
+        self.da = PETSc.DMDA().create([11], dof=3, stencil_width=1, comm=PETSc.COMM_SELF)
+        self.solution, self.last = self.da.createGlobalVec(), self.da.createGlobalVec()
+        self.solution.getArray().reshape(-1, 3)[:, 0] = 1.0  # max |h| = 1
+        self.ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+        self.max_it = max_it
+
+    def update(self, size):
+        self.last.set(0.0)
+        self.last.getArray().reshape(-1, 3)[3, 0] = -size
+
+    def getTolerances(self):
+        return 0.0, 0.0, 0.0, self.max_it
+
+    def getKSP(self):
+        return self.ksp
+
+    def getSolution(self):
+        return self.solution
+
+    def getSolutionUpdate(self):
+        return self.last
+
+
+def newton_reasons(updates, htol=1e-8, max_it=50):
+    """NewtonTest's verdicts on a Newton solve whose updates of h have these sizes."""
+    snes = _Newton(max_it)
+    test = stepping.NewtonTest(snes.da, htol)
+    reasons = [test(snes, 0, (0.0, 0.0, 1.0))]
+    for it, size in enumerate(updates, start=1):
+        snes.update(size)
+        reasons.append(test(snes, it, (0.0, 0.0, 1.0)))
+    return [int(r) for r in reasons]
+
+
+def test_newton_gives_up_when_it_stops_contracting():
+    """Hairer and Wanner's test, both halves: quadratic convergence is accepted once the
+    estimated error (update rate/(1 - rate)) is below htol max |h|. Two iterations in a row
+    whose update did not shrink, or whose rate cannot reach htol in the iterations left to
+    -snes_max_it (rate 0.9: 0.9^47 of the estimated 7e-2 is 5e-4), are divergence
+    (DIVERGED_DTOL) at the second of them, not at -snes_max_it; one alone is not."""
+    from petsc4py import PETSc
+
+    R = PETSc.SNES.ConvergedReason
+    go, done, diverged = int(R.ITERATING), int(R.CONVERGED_SNORM_RELATIVE), int(R.DIVERGED_DTOL)
+    assert newton_reasons([1e-2, 1e-3, 1e-6]) == [go, go, go, done]
+    assert newton_reasons([1e-2, 5e-3, 6e-3, 7e-3]) == [go, go, go, go, diverged]
+    assert newton_reasons([1e-2, 9e-3, 8.1e-3]) == [go, go, go, diverged]
+    assert newton_reasons([1e-2, 5e-3, 6e-3, 1e-4, 1e-8]) == [go, go, go, go, go, done]
+    assert newton_reasons([1e-2, 5e-3, 2.5e-3]) == [go, go, go, go]  # 0.5^47 reaches it
+    assert newton_reasons([1e-2, 5e-3, 2.5e-3], max_it=10) == [go, go, go, diverged]
+    assert newton_reasons([1e-2, 2e-2, 4e-2], max_it=3) == [go, go, go, int(R.DIVERGED_MAX_IT)]

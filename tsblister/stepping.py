@@ -25,7 +25,8 @@ Defaults are set here and everything can be overridden from an options file
   unless -ksp_type or -pc_type say otherwise; in 2D its preconditioner is kept over Newton
   iterations and steps (-blister_pc_rebuild_its).
 - A failed Newton solve is retried with a smaller step (TSAdapt), without limit on the
-  count; the run stops when the step falls below -ts_adapt_dt_min.
+  count; the run stops when the step falls below -ts_adapt_dt_min. Newton fails as soon as
+  it stops contracting (`NewtonTest`), not only at -snes_max_it.
 """
 
 import numpy as np
@@ -300,6 +301,14 @@ class NewtonTest:
     quadratically, so an update of 1e-10 following one of 1e-6 leaves about 1e-14, and
     the extra iteration the update test took there is saved.
 
+    The same test declares divergence (DIVERGED_DTOL) after two iterations in a row whose
+    update was no smaller than the one before it, or whose error, shrinking at the last
+    rate, would still exceed the tolerance at -snes_max_it: TS then retries with a smaller
+    step at once, instead of after -snes_max_it iterations that stagnate (a noisy 321^2
+    step at dt 1e-9 did 50 with rates near 1, then converged in 7 on the halved step). One
+    such iteration alone is not enough: a single multigrid cycle's contraction varies, and
+    a 161^2 deterministic solve went on from a rate of 0.94 to converge.
+
     The residual of the h rows has a round-off floor set by p (|p| up to 10^8 on noisy
     states), so an absolute residual tolerance is either unreachable or meaningless, and a
     relative one (-snes_rtol, not used) is loose where the first residual is large. The
@@ -313,6 +322,7 @@ class NewtonTest:
         self.step_tolerance = None  # (kappa atol, kappa rtol) on adaptive steps
         self.comm = da.comm.tompi4py()
         self.last_update = self.max_h = self.rate = None
+        self.stalled = 0  # iterations in a row that were too slow to reach the tolerance
 
     def _max_abs_h(self, vec):
         a = vec.getArray(readonly=True).reshape(-1, 3)[:, H]
@@ -339,6 +349,7 @@ class NewtonTest:
                 # same way: rebuild it from this solve's first Jacobian.
                 ksp.getPC().reset()
             self.last_update = self.rate = None
+            self.stalled = 0
             return R.CONVERGED_FNORM_ABS if fnorm <= atol else R.ITERATING
         if fnorm <= atol:
             return R.CONVERGED_FNORM_ABS
@@ -356,4 +367,9 @@ class NewtonTest:
             return R.CONVERGED_SNORM_RELATIVE
         if it >= max_it:
             return R.DIVERGED_MAX_IT
+        slow = self.rate is not None and (self.rate >= 1.0 or
+                                          error * self.rate ** (max_it - it) > tol)
+        self.stalled = self.stalled + 1 if slow else 0
+        if self.stalled >= 2:
+            return R.DIVERGED_DTOL
         return R.ITERATING

@@ -12,6 +12,11 @@
    same grid, initial condition and tolerances (bench/scipy_reference.py, in its own
    process), tsblister on 1 and 2 ranks, with the largest relative difference of H(t).
 3. 2D 161^2 noisy step: 1 rank against 2 ranks.
+4. The growth of the multigrid step from 81^2 to 321^2 over longer runs (30 and 13 noise
+   intervals, so that the 321^2 run meets the Newton failures of that grid; the cost is
+   per interval, retried steps included), in pairs of runs that alternate the grids: mean
+   and standard error over the pairs. The growth line of part 1 compares single short runs
+   (10 and 3 steps), whose times vary by up to 25%.
 
 Each case runs in its own process (bench/case.py) with a time limit; a case that fails or
 runs out of time is reported as such in the table, not left out.
@@ -50,6 +55,7 @@ NOISY = {1: dict(N=8, dt=1e-8), 2: dict(N=1, dt=1e-9)}
 GRIDS = {1: [101, 201, 401, 801], 2: [41, 81, 161, 321]}
 STEPS = {101: 200, 201: 200, 401: 200, 801: 200, 41: 20, 81: 10, 161: 5, 321: 3}
 QUICK = dict(grids={1: [101], 2: [41]}, steps={101: 20, 41: 3})
+GROWTH = ((81, 321), {81: 30, 321: 13}, 5)  # part 4: grids, noise intervals, pairs
 
 
 def run_case(args, ranks=1, warm=1, timeout=600):
@@ -217,6 +223,40 @@ def section_ranks(quick, timeout):
     return lines
 
 
+def section_growth(quick, timeout):
+    """Part 4: the multigrid step's growth, in pairs of runs alternating the two grids."""
+    (lo, hi), steps, pairs = ((41, 81), {41: 5, 81: 3}, 2) if quick else GROWTH
+    name = "MG (Galerkin)"
+    lines = [f"### 2D noisy {name} step, {lo}^2 against {hi}^2: pairs of runs "
+             f"({steps[lo]} and {steps[hi]} noise intervals after a warm-up step)", "",
+             f"| pair | {lo}^2 ms/interval | Newton/interval | {hi}^2 ms/interval | "
+             "Newton/interval | failed solves | growth exponent |", "|---|---|---|---|---|---|---|"]
+    rates = []
+    for k in range(pairs):
+        res = [run_case(noisy_args(2, n, steps[n]) + STACKS[name], timeout=timeout)
+               for n in (lo, hi)]
+        if any("error" in r for r in res):
+            lines.append(f"| {k + 1} | {res[0].get('error', '')} | | {res[1].get('error', '')} "
+                         "| | | |")
+            print(lines[-1], flush=True)
+            continue
+        # per noise interval: a failed solve's retry adds a step to its interval
+        ms, newton = ([r[key] * r["steps"] / steps[n] for r, n in zip(res, (lo, hi))]
+                      for key in ("ms_per_step", "newton_per_step"))
+        rates.append(np.log(ms[1] / ms[0]) / (2 * np.log(hi / lo)))
+        lines.append(f"| {k + 1} | {ms[0]:.3g} | {newton[0]:.2f} | {ms[1]:.4g} | {newton[1]:.2f} "
+                     f"| {res[1]['failed_solves']} | {rates[-1]:.3f} |")
+        print(lines[-1], flush=True)
+    lines.append("")
+    if len(rates) > 1:
+        se = np.std(rates, ddof=1) / np.sqrt(len(rates))
+        lines += [f"- Growth exponent: {np.mean(rates):.3f} ± {se:.3f} (mean ± standard error "
+                  f"over {len(rates)} pairs; every run computes the same numbers, so the spread "
+                  "is the machine's timing noise).", ""]
+        print(lines[-2], flush=True)
+    return lines
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small grids, few steps")
@@ -233,7 +273,7 @@ def main(argv=None):
             ""]
     print("\n".join(head), flush=True)
     body = (section_steps(grids, steps, a.timeout) + section_scipy(a.quick, 3 * a.timeout)
-            + section_ranks(a.quick, a.timeout))
+            + section_ranks(a.quick, a.timeout) + section_growth(a.quick, a.timeout))
     total = f"Benchmark wall time: {time.perf_counter() - started:.0f} s."
     print(total)
     if a.out != "-":

@@ -62,8 +62,8 @@ def main():
         dt = args.dt / 2 ** level
         results.append((dt,) + run(dt, args.dt, args, ROOT / args.out / f"dt{level}.h5"))
     t = results[0][1]
-    marks = [i for i, ti in enumerate(t) if any(abs(np.log10(ti / m)) < 0.02
-                                                 for m in (1e-4, 3.16e-4, 1e-3))]
+    marks = [i for i, ti in enumerate(t) if ti > 0 and any(abs(np.log10(ti / m)) < 0.02
+                                                            for m in (1e-4, 3.16e-4, 1e-3))]
     m = args.realizations
     print(f"{args.options}, {m} realizations, one Brownian path per realization "
           f"(noise_dt = {args.dt:g}); +- is one standard error over the realizations\n")

@@ -58,6 +58,11 @@ QUICK = dict(grids={1: [101], 2: [41]}, steps={101: 20, 41: 3})
 GROWTH = ((81, 321), {81: 30, 321: 13}, 5)  # part 4: grids, noise intervals, pairs
 
 
+def growth_exponent(cost_lo, cost_hi, lo, hi, dim):
+    """p in cost ~ (unknowns)^p between lo and hi nodes per side."""
+    return np.log(cost_hi / cost_lo) / (dim * np.log(hi / lo))
+
+
 def run_case(args, ranks=1, warm=1, timeout=600):
     """Run bench/case.py with PETSc options `args`; its JSON result, or {'error': why}."""
     cmd = [sys.executable, str(ROOT / "bench/case.py"), str(warm), *map(str, args),
@@ -125,7 +130,7 @@ def section_steps(grids, steps, timeout):
         lo, hi = grids[dim][1 if dim == 2 and len(grids[dim]) > 2 else 0], grids[dim][-1]
         for name in STEP_STACKS[dim]:
             if hi > lo and cost.get((name, lo)) and cost.get((name, hi)):
-                rate = np.log(cost[name, hi] / cost[name, lo]) / (dim * np.log(hi / lo))
+                rate = growth_exponent(cost[name, lo], cost[name, hi], lo, hi, dim)
                 lines.append(f"- {name}: cost per step grows as (unknowns)^{rate:.2f} from "
                              f"{lo} to {hi} nodes per side.")
                 print(lines[-1], flush=True)
@@ -243,7 +248,7 @@ def section_growth(quick, timeout):
         # per noise interval: a failed solve's retry adds a step to its interval
         ms, newton = ([r[key] * r["steps"] / steps[n] for r, n in zip(res, (lo, hi))]
                       for key in ("ms_per_step", "newton_per_step"))
-        rates.append(np.log(ms[1] / ms[0]) / (2 * np.log(hi / lo)))
+        rates.append(growth_exponent(*ms, lo, hi, 2))
         lines.append(f"| {k + 1} | {ms[0]:.3g} | {newton[0]:.2f} | {ms[1]:.4g} | {newton[1]:.2f} "
                      f"| {res[1]['failed_solves']} | {rates[-1]:.3f} |")
         print(lines[-1], flush=True)

@@ -49,8 +49,9 @@ STACKS = {
     "MG (Galerkin)": ["-options_file", "options/stack_mg.opts"],
 }
 STEP_STACKS = {1: ["default", "MG (Galerkin)"], 2: list(STACKS)}
-# Noisy step: N = 8 in 1D, N = 1 in 2D, at a fixed dt that keeps the relative noise of the
-# eps film modest on every grid; steps measured after one warm-up step.
+# Noisy step: N = 8 in 1D, N = 1 in 2D, at one dt on every grid; steps measured after one
+# warm-up step. The noise's relative size grows as the grid is refined (2D: in an interval it
+# moves the eps film by about 1% of its height at 81^2, 16% at 321^2).
 NOISY = {1: dict(N=8, dt=1e-8), 2: dict(N=1, dt=1e-9)}
 GRIDS = {1: [101, 201, 401, 801], 2: [41, 81, 161, 321]}
 STEPS = {101: 200, 201: 200, 401: 200, 801: 200, 41: 20, 81: 10, 161: 5, 321: 3}
@@ -229,33 +230,40 @@ def section_ranks(quick, timeout):
 
 
 def section_growth(quick, timeout):
-    """Part 4: the multigrid step's growth, in pairs of runs alternating the two grids."""
+    """Part 4: the multigrid step's growth, in pairs of runs alternating the two grids, split
+    into Newton iterations per interval (the problem's and the cycle's share) and the cost
+    of one Newton iteration (the solver's and the memory's share)."""
     (lo, hi), steps, pairs = ((41, 81), {41: 5, 81: 3}, 2) if quick else GROWTH
     name = "MG (Galerkin)"
     lines = [f"### 2D noisy {name} step, {lo}^2 against {hi}^2: pairs of runs "
              f"({steps[lo]} and {steps[hi]} noise intervals after a warm-up step)", "",
              f"| pair | {lo}^2 ms/interval | Newton/interval | {hi}^2 ms/interval | "
-             "Newton/interval | failed solves | growth exponent |", "|---|---|---|---|---|---|---|"]
-    rates = []
+             "Newton/interval | failed solves | growth exponent: per interval | per Newton "
+             "iteration |", "|---|---|---|---|---|---|---|---|"]
+    rates, newton = [], None
     for k in range(pairs):
         res = [run_case(noisy_args(2, n, steps[n]) + STACKS[name], timeout=timeout)
                for n in (lo, hi)]
         if any("error" in r for r in res):
             lines.append(f"| {k + 1} | {res[0].get('error', '')} | | {res[1].get('error', '')} "
-                         "| | | |")
+                         "| | | | |")
             print(lines[-1], flush=True)
             continue
         # per noise interval: a failed solve's retry adds a step to its interval
         ms, newton = ([r[key] * r["steps"] / steps[n] for r, n in zip(res, (lo, hi))]
                       for key in ("ms_per_step", "newton_per_step"))
-        rates.append(growth_exponent(*ms, lo, hi, 2))
+        rates.append([growth_exponent(*ms, lo, hi, 2),
+                      growth_exponent(ms[0] / newton[0], ms[1] / newton[1], lo, hi, 2)])
         lines.append(f"| {k + 1} | {ms[0]:.3g} | {newton[0]:.2f} | {ms[1]:.4g} | {newton[1]:.2f} "
-                     f"| {res[1]['failed_solves']} | {rates[-1]:.3f} |")
+                     f"| {res[1]['failed_solves']} | {rates[-1][0]:.3f} | {rates[-1][1]:.3f} |")
         print(lines[-1], flush=True)
     lines.append("")
     if len(rates) > 1:
-        se = np.std(rates, ddof=1) / np.sqrt(len(rates))
-        lines += [f"- Growth exponent: {np.mean(rates):.3f} ± {se:.3f} (mean ± standard error "
+        mean = np.mean(rates, axis=0)
+        se = np.std(rates, axis=0, ddof=1) / np.sqrt(len(rates))
+        lines += [f"- Growth exponent per interval: {mean[0]:.3f} ± {se[0]:.3f}; per Newton "
+                  f"iteration: {mean[1]:.3f} ± {se[1]:.3f}; from the Newton iterations per "
+                  f"interval: {growth_exponent(*newton, lo, hi, 2):.3f} (mean ± standard error "
                   f"over {len(rates)} pairs; every run computes the same numbers, so the spread "
                   "is the machine's timing noise).", ""]
         print(lines[-2], flush=True)

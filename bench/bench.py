@@ -84,12 +84,13 @@ def run_case(args, ranks=1, warm=1, timeout=600):
     return {"error": f"exit {r.returncode}: {last[:80]}"}
 
 
-def noisy_args(dim, n, steps):
+def noisy_args(dim, n, steps, dt=None):
     noise = NOISY[dim]
+    dt = dt or noise["dt"]
     model = "options/n8.opts" if dim == 1 else "options/n0_2d.opts"
     args = ["-options_file", model, "-da_grid_x", n, "-blister_realizations", 1,
-            "-blister_N", noise["N"], "-blister_dt", noise["dt"],
-            "-blister_t_end", (steps + 1) * noise["dt"], "-blister_save", "linear",
+            "-blister_N", noise["N"], "-blister_dt", dt,
+            "-blister_t_end", (steps + 1) * dt, "-blister_save", "linear",
             "-blister_nsave", 1, "-blister_snapshot_every", 0,
             "-blister_noise_scheme", "implicit", "-blister_noise_dt", 0]  # the TS scheme
     if dim == 2:
@@ -230,43 +231,59 @@ def section_ranks(quick, timeout):
 
 
 def section_growth(quick, timeout):
-    """Part 4: the multigrid step's growth, in pairs of runs alternating the two grids, split
+    """Part 4: the multigrid step's growth, in pairs of runs alternating the grids, split
     into Newton iterations per interval (the problem's and the cycle's share) and the cost
-    of one Newton iteration (the solver's and the memory's share)."""
+    of one Newton iteration (the solver's and the memory's share). At one dt the noise is
+    (hi/lo)^2 times larger relative to h on the fine grid (it moves h by N h^(3/2)
+    sqrt(dt)/dx^2), so each pair also runs the fine grid at dt (dx_hi/dx_lo)^4: the same
+    relative noise, a problem of the same difficulty."""
     (lo, hi), steps, pairs = ((41, 81), {41: 5, 81: 3}, 2) if quick else GROWTH
     name = "MG (Galerkin)"
+    dt = NOISY[2]["dt"]
+    matched = dt * ((lo - 1) / (hi - 1)) ** 4
+    runs = ((lo, dt), (hi, dt), (hi, matched))
     lines = [f"### 2D noisy {name} step, {lo}^2 against {hi}^2: pairs of runs "
-             f"({steps[lo]} and {steps[hi]} noise intervals after a warm-up step)", "",
+             f"({steps[lo]} and {steps[hi]} noise intervals after a warm-up step; {hi}^2 at "
+             f"dt = {dt:g} and at {matched:.4g}, the same relative noise as {lo}^2)", "",
              f"| pair | {lo}^2 ms/interval | Newton/interval | {hi}^2 ms/interval | "
              "Newton/interval | failed solves | growth exponent: per interval | per Newton "
-             "iteration |", "|---|---|---|---|---|---|---|---|"]
+             f"iteration | {hi}^2 at dt {matched:.4g}: ms/interval | Newton/interval | failed "
+             "solves | growth exponent per interval, same relative noise |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     rates, newton = [], None
     for k in range(pairs):
-        res = [run_case(noisy_args(2, n, steps[n]) + STACKS[name], timeout=timeout)
-               for n in (lo, hi)]
+        res = [run_case(noisy_args(2, n, steps[n], step) + STACKS[name], timeout=timeout)
+               for n, step in runs]
         if any("error" in r for r in res):
             lines.append(f"| {k + 1} | {res[0].get('error', '')} | | {res[1].get('error', '')} "
-                         "| | | | |")
+                         f"| | | | | {res[2].get('error', '')} | | | |")
             print(lines[-1], flush=True)
             continue
         # per noise interval: a failed solve's retry adds a step to its interval
-        ms, newton = ([r[key] * r["steps"] / steps[n] for r, n in zip(res, (lo, hi))]
+        ms, newton = ([r[key] * r["steps"] / steps[n] for r, (n, _) in zip(res, runs)]
                       for key in ("ms_per_step", "newton_per_step"))
-        rates.append([growth_exponent(*ms, lo, hi, 2),
-                      growth_exponent(ms[0] / newton[0], ms[1] / newton[1], lo, hi, 2)])
+        rates.append([growth_exponent(ms[0], ms[1], lo, hi, 2),
+                      growth_exponent(ms[0] / newton[0], ms[1] / newton[1], lo, hi, 2),
+                      growth_exponent(ms[0], ms[2], lo, hi, 2)])
         lines.append(f"| {k + 1} | {ms[0]:.3g} | {newton[0]:.2f} | {ms[1]:.4g} | {newton[1]:.2f} "
-                     f"| {res[1]['failed_solves']} | {rates[-1][0]:.3f} | {rates[-1][1]:.3f} |")
+                     f"| {res[1]['failed_solves']} | {rates[-1][0]:.3f} | {rates[-1][1]:.3f} "
+                     f"| {ms[2]:.4g} | {newton[2]:.2f} | {res[2]['failed_solves']} "
+                     f"| {rates[-1][2]:.3f} |")
         print(lines[-1], flush=True)
     lines.append("")
     if len(rates) > 1:
         mean = np.mean(rates, axis=0)
         se = np.std(rates, axis=0, ddof=1) / np.sqrt(len(rates))
-        lines += [f"- Growth exponent per interval: {mean[0]:.3f} ± {se[0]:.3f}; per Newton "
-                  f"iteration: {mean[1]:.3f} ± {se[1]:.3f}; from the Newton iterations per "
-                  f"interval: {growth_exponent(*newton, lo, hi, 2):.3f} (mean ± standard error "
-                  f"over {len(rates)} pairs; every run computes the same numbers, so the spread "
-                  "is the machine's timing noise).", ""]
-        print(lines[-2], flush=True)
+        from_newton = [growth_exponent(newton[0], fine, lo, hi, 2) for fine in newton[1:]]
+        lines += [f"- Growth exponent at dt = {dt:g} on both grids, per interval: {mean[0]:.3f} "
+                  f"± {se[0]:.3f}; per Newton iteration: {mean[1]:.3f} ± {se[1]:.3f}; from the "
+                  f"Newton iterations per interval: {from_newton[0]:.3f}.",
+                  f"- At the same relative noise ({hi}^2 at dt = {matched:.4g}), per interval: "
+                  f"{mean[2]:.3f} ± {se[2]:.3f}; from the Newton iterations per interval: "
+                  f"{from_newton[1]:.3f}.",
+                  f"- Mean ± standard error over {len(rates)} pairs; every run computes the same "
+                  "numbers, so the spread is the machine's timing noise.", ""]
+        print("\n".join(lines[-4:-1]), flush=True)
     return lines
 
 

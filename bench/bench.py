@@ -15,8 +15,9 @@
 4. The growth of the multigrid step from 81^2 to 321^2 over longer runs (30 and 13 noise
    intervals, so that the 321^2 run meets the Newton failures of that grid; the cost is
    per interval, retried steps included), in pairs of runs that alternate the grids: mean
-   and standard error over the pairs. The growth line of part 1 compares single short runs
-   (10 and 3 steps), whose times vary by up to 25%.
+   and standard error over the pairs, per interval and per Newton iteration, and with
+   321^2 also at the dt that gives it the relative noise of 81^2. The growth line of part 1
+   compares single short runs (10 and 3 steps), whose times vary by up to 25%.
 
 Each case runs in its own process (bench/case.py) with a time limit; a case that fails or
 runs out of time is reported as such in the table, not left out.

@@ -8,6 +8,7 @@ fractions below the 1%, 10% and 50% quantiles, S/exact of the longest wave, and 
 
     python bench/gibbs.py                       # all schemes, 1D cases
     python bench/gibbs.py --schemes metropolis --dims 1 2
+    python bench/gibbs.py --ts-midpoint 3       # ts_midpoint's cases, dt scanned down
 """
 
 import argparse
@@ -24,34 +25,38 @@ import petsc4py  # noqa: E402
 petsc4py.init([sys.argv[0]])
 from petsc4py import PETSc  # noqa: E402
 
-from test_gibbs import CASES, gaussian_rms, simulate  # noqa: E402
-from tsblister.options import read_options  # noqa: E402
-from tsblister.simulation import Simulation  # noqa: E402
+from test_gibbs import (CASES, TS_MIDPOINT, gaussian_rms, simulate, simulate_ts,  # noqa: E402
+                        ts_midpoint_gibbs)
 from tsblister.theory import gibbs_comparison, gibbs_samples  # noqa: E402
 
 
-def simulate_ts(scheme, shape, spacing, N, dt, realizations, steps, every):
-    """Films of the TS scheme, realization by realization, from exact starting films."""
-    opts = PETSc.Options()
-    opts["da_grid_x"] = shape[-1]
-    if len(shape) == 2:
-        opts["da_grid_y"] = shape[0]
-    values = {"dim": len(shape), "bc": "periodic", "ic": "flat", "N": N, "dt": dt,
-              "noise_scheme": scheme, "t_end": steps * dt, "save": "linear",
-              "nsave": steps // every, "quiet": 1}
-    sim = Simulation(PETSc.COMM_SELF, read_options({f"blister_{k}": str(v)
-                                                     for k, v in values.items()}))
-    start, _ = gibbs_samples(shape, spacing, N, 1.0, realizations, np.random.default_rng(99))
-    films = []
-    for k in range(realizations):
-        original = sim.problem.initial_height
-        sim.problem.initial_height = lambda k=k: start[k]
-        try:
-            tracker = sim.run(k, progress=False)
-        finally:
-            sim.problem.initial_height = original
-        films.append(np.array(tracker.snapshots["h"][1:]))
-    return np.array(films), float("nan"), None
+def ts_midpoint_scan(levels, realizations):
+    """Each ts_midpoint case of tests/test_gibbs.py at dt, dt/4, ... (the same steps, so
+    the same relaxation of the stiff modes per step and a shorter run): the table, and
+    the largest dt that passes (worst |z| < 3 for S and the quantiles)."""
+    print("| case | dt | a_max dt | t | refined steps | max abs z, S | max abs z, quantiles | "
+          "S/exact range | pass | wall |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for case in TS_MIDPOINT:
+        dim, bc, n, amplitude, dt, chains, steps, every, _ = case.values
+        for level in range(levels):
+            started = time.perf_counter()
+            step = dt / 4 ** level
+            try:
+                out, _, _, stiffness, _, refined = ts_midpoint_gibbs(
+                    dim, bc, n, amplitude, step, realizations or chains, steps, every)
+            except Exception as err:  # a scheme that cannot finish is a result too
+                print(f"| {case.id} | {step:.3g} | | | | failed: {str(err).splitlines()[0][:60]} "
+                      f"| | | | {time.perf_counter() - started:.0f} s |", flush=True)
+                continue
+            zs, zq = np.abs(out["S_z"]).max(), np.abs(out["fraction_below_z"]).max()
+            ok = zs < 3 and zq < 3
+            print(f"| {case.id} | {step:.3g} | {stiffness:.3g} | {steps * step:.3g} | "
+                  f"{refined:.0f} | {zs:.1f} | {zq:.1f} | {out['S_ratio'].min():.2f} to "
+                  f"{out['S_ratio'].max():.2f} | {'yes' if ok else 'no'} | "
+                  f"{time.perf_counter() - started:.0f} s |", flush=True)
+            if ok:
+                break
 
 
 def main():
@@ -59,7 +64,12 @@ def main():
     ap.add_argument("--schemes", nargs="+", default=["metropolis", "implicit", "explicit"])
     ap.add_argument("--dims", nargs="+", type=int, default=[1])
     ap.add_argument("--realizations", type=int, default=None, help="override the test's count")
+    ap.add_argument("--ts-midpoint", type=int, default=0, metavar="LEVELS",
+                    help="scan the ts_midpoint cases over LEVELS dt (each 4 times smaller)")
     args = ap.parse_args()
+    if args.ts_midpoint:
+        ts_midpoint_scan(args.ts_midpoint, args.realizations)
+        return
     print("| scheme | case | a_max dt | accepted | max abs z, S(k) | max abs z, quantiles | "
           "S/exact longest wave | wall |")
     print("|---|---|---|---|---|---|---|---|")
@@ -77,8 +87,10 @@ def main():
                     films, accepted, _ = simulate(shape, spacing, N, dt, realizations, steps, 0,
                                                   every)
                 else:
-                    films, accepted, _ = simulate_ts(scheme, shape, spacing, N, dt,
-                                                     realizations, steps, every)
+                    start, _ = gibbs_samples(shape, spacing, N, 1.0, realizations,
+                                             np.random.default_rng(99))
+                    films, _ = simulate_ts(scheme, shape, N, dt, start, steps, every)
+                    accepted = float("nan")
             except Exception as err:  # a scheme that cannot finish is a result too
                 print(f"| {scheme} | {case.id} | | | failed: {str(err).splitlines()[0][:80]} | "
                       f"| | {time.perf_counter() - started:.0f} s |", flush=True)

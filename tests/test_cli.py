@@ -28,6 +28,9 @@ SHORT = ["-da_grid_x", 41, "-blister_t_end", 1e-5, "-blister_nsave", 4, "-bliste
      "-pc_type mg: 100 nodes do not halve even once"),
     (["-blister_jacobian", "fd", "-blister_jacobian_pattern", "exact"],
      "-blister_jacobian_pattern exact: needs -blister_jacobian analytic"),
+    (["-options_file", ROOT / "options/n8.opts", "-blister_batch", "0"],
+     "-blister_batch: must be >= 1"),  # and not PETSc's list of the file's unused options
+    (["-blister_contour", "1"], "-blister_contour: must be > 1"),
 ])
 def test_bad_input_one_line_no_file(tmp_path, args, needle):
     out = tmp_path / "out.h5"
@@ -35,7 +38,8 @@ def test_bad_input_one_line_no_file(tmp_path, args, needle):
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], r.stderr
-    assert "Traceback" not in r.stderr + r.stdout
+    assert not r.stdout.strip(), r.stdout
+    assert "Traceback" not in r.stderr
     assert not out.exists()
 
 
@@ -55,6 +59,14 @@ def test_bad_input_does_not_overwrite(tmp_path):
     assert out.read_bytes() == b"precious"
 
 
+def test_console_command_is_python_m_tsblister():
+    import subprocess
+
+    from conftest import BIN
+    r = subprocess.run([BIN / "tsblister", "-blister_eps", "0"], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.startswith("tsblister: error: -blister_eps")
+
+
 def test_help_lists_every_option_with_default():
     from tsblister.options import OPTIONS
     r = run_cli("-help")
@@ -72,7 +84,8 @@ def test_output_file_layout(tmp_path):
         d = f["diagnostics"]
         nt = d["t"].shape[0]
         assert nt == 5  # t = 0 and 4 save times
-        for name in ("mass", "H", "R", "X"):
+        for name in ("mass", "H", "R", "X", "R_domain", "front", "wall_gap", "film_rms",
+                     "pieces"):
             assert d[name].shape == (nt,)
         np.testing.assert_allclose(d["t"][-1], 1e-5)
         assert f["snapshots/h"].shape == (nt, 41)
@@ -96,6 +109,32 @@ def test_output_file_layout_2d(tmp_path):
         h0 = f["snapshots/h"][0]
         x, y = f["grid/x"][:], f["grid/y"][:]
         np.testing.assert_allclose(h0, 0.01 + 1 - np.tanh(50 * (x[None, :] ** 2 + y[:, None] ** 2)))
+    check_xdmf(out, 3, 17, 21)
+
+
+def check_xdmf(path, ns, ny, nx):
+    """The XDMF beside a 2D output: every HDF5 dataset it names exists with the shape it
+    declares, the grids are 2DRectMesh of (ny, nx), one per snapshot time, and each
+    hyperslab picks its own snapshot."""
+    import xml.etree.ElementTree as ET
+
+    tree = ET.parse(path.with_suffix(".xmf"))
+    grids = tree.getroot().find("Domain/Grid").findall("Grid")
+    with h5py.File(path, "r") as f:
+        times = f["snapshots/t"][:]
+        assert len(grids) == ns == times.size
+        for k, grid in enumerate(grids):
+            assert float(grid.find("Time").get("Value")) == times[k]
+            assert grid.find("Topology").get("Dimensions") == f"{ny} {nx}"
+            for item in grid.iter("DataItem"):
+                if item.get("Format") != "HDF":
+                    continue
+                name, dataset = item.text.split(":")
+                assert name == path.name and dataset.lstrip("/") in f
+                dims = tuple(int(v) for v in item.get("Dimensions").split())
+                assert f[dataset].shape == dims
+            slab = grid.find("Attribute/DataItem/DataItem").text.split()
+            assert slab[0] == str(k) and slab[-2:] == [str(ny), str(nx)]
 
 
 def test_exit_statuses_say_what_happened(tmp_path):

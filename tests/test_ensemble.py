@@ -85,10 +85,13 @@ def test_ensemble_groups_must_divide_the_ranks(tmp_path):
 
 
 @pytest.mark.mpi
-def test_two_ranks_same_noise_2d(tmp_path):
+@pytest.mark.parametrize("scheme", ["ts_midpoint", "metropolis"])
+def test_two_ranks_same_noise_2d(tmp_path, scheme):
+    """ts_midpoint (the 2D default) decomposes the grid, metropolis shares out members:
+    either way 2 ranks give 1 rank's films to solver tolerance, on the same noise."""
     args = ("-blister_dim", 2, "-da_grid_x", 21, "-da_grid_y", 21, "-blister_N", 1,
             "-blister_realizations", 1, "-blister_dt", 1e-7, "-blister_noise_dt", 1e-7,
-            "-blister_t_end", 1e-5)
+            "-blister_t_end", 1e-5, "-blister_noise_scheme", scheme)
     one = run(tmp_path, "one", *args)
     two = run(tmp_path, "two", *args, ranks=2)
     assert two["snapshots/h"].shape[1:] == (21, 21)

@@ -13,8 +13,11 @@ reference).
 
 import numpy as np
 import pytest
+from petsc4py import PETSc
 
 from tsblister.metropolis import Lattice, Metropolis, Midpoint
+from tsblister.options import read_options
+from tsblister.simulation import Simulation
 from tsblister.theory import (gibbs_comparison, gibbs_samples, gibbs_structure_function,
                               pinned_gibbs_comparison, pinned_gibbs_modes, pinned_gibbs_samples)
 
@@ -125,6 +128,106 @@ def test_midpoint_samples_the_exact_pinned_gibbs_measure(nodes, rms, dt, chains,
     print("P(h < q) z " + " ".join(f"{z:+.1f}" for z in out["fraction_below_z"]))
     np.testing.assert_allclose(h.sum(axis=1), reference[0].sum(), rtol=0, atol=1e-12)
     assert accepted / (steps * chains) > 0.3
+    assert np.all(films > 0)
+    assert np.abs(out["S_z"]).max() < 3
+    assert np.abs(out["fraction_below_z"]).max() < 3
+    if binds:
+        assert kept < 0.95
+
+
+def simulate_ts(scheme, shape, N, dt, start, steps, every, bc="periodic"):
+    """Films [realizations, times, ...] of a TS noise scheme through Simulation, one
+    realization (its own stream) after another, each started from its film of `start`
+    ([realizations, ...], the whole grid), every `every` steps."""
+    opts = PETSc.Options()
+    grid_keys = {"da_grid_x": shape[-1]} if len(shape) == 1 else \
+        {"da_grid_x": shape[-1], "da_grid_y": shape[0]}
+    for key, value in grid_keys.items():
+        opts[key] = value
+    values = {"dim": len(shape), "bc": bc, "ic": "flat", "N": N, "dt": dt,
+              "noise_scheme": scheme, "t_end": steps * dt, "save": "linear",
+              "nsave": steps // every, "quiet": 1, "seed": PARAMS["seed"]}
+    try:
+        sim = Simulation(PETSc.COMM_SELF, read_options({f"blister_{k}": str(v)
+                                                         for k, v in values.items()}))
+        films, refined = [], 0
+        for k, film in enumerate(start):
+            sim.problem.initial_height = lambda film=film: film.copy()
+            tracker = sim.run(k, progress=False)
+            films.append(np.array(tracker.snapshots["h"][1:]))
+            refined += tracker.rows["snes_failures"][-1]
+    finally:
+        for key in grid_keys:
+            opts.delValue(key)
+    return np.array(films), refined
+
+
+def ts_midpoint_gibbs(dim, bc, n, amplitude, dt, chains, steps, every):
+    """The Gibbs comparison of ts_midpoint from exact samples: (out of gibbs_comparison or
+    pinned_gibbs_comparison, films, start films, a_max dt, fraction kept by positivity,
+    refined steps). Periodic: N = amplitude; pinned: N makes the rms roughness amplitude."""
+    shape = (n,) * dim
+    rng, ref_rng = np.random.default_rng(99), np.random.default_rng(7)
+    if bc == "periodic":
+        spacing = (2.0 / n,) * dim
+        N = amplitude
+        start, _ = gibbs_samples(shape, spacing, N, 1.0, chains, rng)
+        reference, kept = gibbs_samples(shape, spacing, N, 1.0, 20000, ref_rng)
+    else:
+        spacing = (2.0 / (n - 1),) * dim
+        _, var = pinned_gibbs_modes(n, spacing[0], 1.0, dim)
+        N = amplitude / np.sqrt(var.sum() / (n - 2) ** dim)
+        modes, var = pinned_gibbs_modes(n, spacing[0], N, dim)
+        interior, _ = pinned_gibbs_samples(n, spacing[0], N, chains, rng, dim)
+        start = np.ones((chains,) + shape)
+        start[(slice(None),) + (slice(1, -1),) * dim] = interior.reshape((chains,) + (n - 2,) * dim)
+        reference, kept = pinned_gibbs_samples(n, spacing[0], N, 20000, ref_rng, dim)
+    stiffness = (dim * 4.0 / spacing[0] ** 2) ** 3 * dt
+    films, refined = simulate_ts("ts_midpoint", shape, N, dt, start, steps, every, bc)
+    if bc == "periodic":
+        out = gibbs_comparison(films, reference, spacing)
+    else:
+        inner = films[(slice(None), slice(None)) + (slice(1, -1),) * dim]
+        out = pinned_gibbs_comparison(inner.reshape(inner.shape[:2] + (-1,)), reference, modes,
+                                      bins=6 if dim == 2 else None)
+    out["N"] = N
+    return out, films, start, stiffness, kept, refined
+
+
+# dim, bc, nodes per side, N (periodic) or rms target (pinned), dt, chains, steps, every,
+# positivity binds. The dt of each case is the largest of the scan of bench/gibbs.py
+# (--ts-midpoint) that passes (docs/noise.md): at a_max dt ~ 1e3 the scheme is biased on
+# the pinned and 2D films and wherever positivity binds.
+TS_MIDPOINT = [
+    pytest.param(1, "periodic", 32, 1.34, 1e-6, 24, 400, 10, False, id="1D-periodic-rms10%"),
+    pytest.param(1, "periodic", 32, 4.0, 1e-6, 24, 400, 10, False, id="1D-periodic-rms30%"),
+    pytest.param(1, "periodic", 32, 8.0, 1e-6, 24, 400, 10, True, id="1D-periodic-binds"),
+    pytest.param(1, "pinned", 17, 0.1, 1e-4, 24, 200, 5, False, id="1D-pinned-rms10%"),
+    pytest.param(1, "pinned", 17, 0.4, 1e-4, 24, 200, 5, True, id="1D-pinned-binds"),
+    pytest.param(2, "periodic", 8, 1.05, 5e-4, 24, 200, 4, False, id="2D-periodic-rms10%"),
+    pytest.param(2, "periodic", 8, 4.0, 5e-4, 24, 200, 4, True, id="2D-periodic-binds"),
+    pytest.param(2, "pinned", 9, 0.3, 5e-4, 24, 200, 4, False, id="2D-pinned-rms30%"),
+]
+CI = ("1D-periodic-rms10%", "1D-pinned-rms10%", "2D-periodic-rms10%")  # the rest: bench
+
+
+@pytest.mark.parametrize("dim, bc, n, amplitude, dt, chains, steps, every, binds",
+                         [c for c in TS_MIDPOINT if c.id in CI])
+def test_ts_midpoint_samples_the_exact_gibbs_measure(dim, bc, n, amplitude, dt, chains, steps,
+                                                      every, binds):
+    """The unadjusted implicit midpoint in TS (ts_midpoint) from exact samples: S(k)
+    (periodic: by mode in 1D, in lambda bins in 2D; pinned: the variance of each mode, in
+    bins in 2D) and the quantile fractions of h within 3 standard errors; mass exact."""
+    out, films, start, stiffness, kept, refined = ts_midpoint_gibbs(
+        dim, bc, n, amplitude, dt, chains, steps, every)
+    print(f"\nts_midpoint {dim}D {bc} n={n} N={out['N']:.3g} a_max dt={stiffness:.2g} "
+          f"(kept by positivity {kept:.3f}) refined steps {refined:.0f}")
+    print("S/exact  " + " ".join(f"{v:.2f}" for v in out["S_ratio"]))
+    print("S z      " + " ".join(f"{v:+.1f}" for v in out["S_z"]))
+    print("P(h < q) z " + " ".join(f"{z:+.1f}" for z in out["fraction_below_z"]))
+    mean = films.reshape(films.shape[:2] + (-1,)).mean(axis=2)
+    np.testing.assert_allclose(mean - start.reshape(len(start), -1).mean(axis=1)[:, None], 0,
+                               atol=1e-10)
     assert np.all(films > 0)
     assert np.abs(out["S_z"]).max() < 3
     assert np.abs(out["fraction_below_z"]).max() < 3

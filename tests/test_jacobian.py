@@ -35,7 +35,7 @@ SHIFT = 3.7e5
 def build(petsc_options, dim, bc, mobility, **extra):
     nx, ny = (15, 1) if dim == 1 else (8, 6)
     petsc_options(da_grid_x=nx, da_grid_y=ny)
-    values = {"dim": dim, "bc": bc, "mobility": mobility, **extra}
+    values = {"dim": dim, "bc": bc, "mobility": mobility, "noise_scheme": "implicit", **extra}
     params = read_options({f"blister_{k}": str(v) for k, v in values.items()})
     grid = Grid(PETSc.COMM_WORLD, dim, 1.0, bc, default_nodes=nx)
     block_matrices(grid)  # the matrix type make_ts gives: BAIJ in 2D

@@ -342,7 +342,7 @@ def test_n8_conserves_mass_and_stays_positive(tmp_path):
 
 @pytest.mark.parametrize("given, want", [({}, "midpoint"),
                                          ({"blister_bc": "periodic"}, "metropolis"),
-                                         ({"blister_dim": "2"}, "metropolis"),
+                                         ({"blister_dim": "2"}, "ts_midpoint"),
                                          ({"blister_noise_scheme": "metropolis"}, "metropolis")])
 def test_auto_takes_the_midpoint_scheme_where_it_runs(given, want):
     assert read_options(given)["noise_scheme"] == want

@@ -25,6 +25,20 @@ def _options_text(PETSc):
     return "\n".join(lines)
 
 
+def console():
+    """The `tsblister` command (pyproject's console script): `python -m tsblister`."""
+    sys.exit(main(sys.argv))
+
+
+def _refuse(PETSc, rank, err):
+    """One line for bad input, and nothing more: PETSc's list of unused options would list
+    every option of the files after it, so it is switched off (a run that goes on keeps it:
+    it is how a user learns that, say, -ts_type does nothing for a batched scheme)."""
+    _say(rank, f"tsblister: error: {err}")
+    PETSc.Options().setValue("options_left", "false")
+    return 2
+
+
 def main(argv):
     from .options import InputError, check_output_path, options_files, read_petsc_options
 
@@ -46,8 +60,7 @@ def main(argv):
         check_output_path(params["output"])
         return _run(PETSc, params, rank)
     except InputError as err:
-        _say(rank, f"tsblister: error: {err}")
-        return 2
+        return _refuse(PETSc, rank, err)
     except Exception as err:  # a failure on one rank must not leave the others waiting
         cause = err.__cause__ or err.__context__  # a Python hook's error inside PETSc
         if isinstance(err, PETSc.Error) and cause is not None:

@@ -17,25 +17,17 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import checkpoint as ckpt
+from .diagnostics import Diagnostics
 from .grid import Grid
 from .metropolis import Lattice, Metropolis, Midpoint
 from .model import Blister
+from .noise import noise_level
 from .options import InputError
 from .output import replay
-from .simulation import _SIGNAL, Interrupted
-from .trackers import DIAGNOSTICS, INTERVENTIONS, save_times
+from .simulation import _SIGNAL, Interrupted, RunStopped
+from .trackers import DIAGNOSTICS, INTERVENTIONS, WallWatch, save_times
 
 FORMAT = "tsblister-batch-checkpoint-1"
-
-
-def noise_level(params):
-    """Level of -blister_dt in the Brownian tree of -blister_noise_dt: dt = noise_dt/2^level."""
-    base = params["noise_dt"] or params["dt"]
-    level = int(round(np.log2(base / params["dt"])))
-    if level < 0 or abs(base / 2 ** level - params["dt"]) > 1e-9 * params["dt"]:
-        raise InputError(f"-blister_dt: {params['dt']:g} must be -blister_noise_dt "
-                         f"({base:g}) over a power of 2")
-    return level
 
 
 class BatchEnsemble:
@@ -51,8 +43,8 @@ class BatchEnsemble:
         self.level = noise_level(params)
         kind = Midpoint if params["noise_scheme"] == "midpoint" else Metropolis
         self.scheme = kind(lat, params, self.h_fixed, params["dt"])
-        self.weights = grid.quadrature_weights().ravel()
-        self.mesh = [np.broadcast_to(c, grid.owned_shape[:-1]).ravel() for c in grid.mesh()]
+        self.diagnostics = Diagnostics.of(grid, params)
+        self.watch = WallWatch(params, RunStopped, self.comm)
         times = save_times(params)
         self.save_steps = np.round(times / params["dt"]).astype(int)
         self.n_end = int(self.save_steps[-1])
@@ -64,18 +56,6 @@ class BatchEnsemble:
         out = np.tile(self.h_start, (h_free.shape[0], 1))
         out[:, self.lattice.free] = h_free
         return out
-
-    def diagnostics(self, h):
-        """mass, H, R, X of every member of a (members, nodes) array, as diagnostics.py."""
-        eps = self.params["eps"]
-        b = np.maximum(h - eps, 0.0) * self.weights
-        vol = b.sum(axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            centre = np.stack([b @ x for x in self.mesh], axis=1) / vol[:, None]
-            r2 = sum(b @ x ** 2 for x in self.mesh) / vol - np.sum(centre ** 2, axis=1)
-        return {"mass": h @ self.weights, "H": h.max(axis=1),
-                "R": np.sqrt(np.maximum(r2, 0.0)),
-                "X": centre[:, 0] if self.grid.dim == 1 else centre}
 
     # ----- running -----
     def members(self):
@@ -113,7 +93,7 @@ class BatchEnsemble:
             n, rows = 0, {key: [] for key in ("t",) + DIAGNOSTICS + INTERVENTIONS}
             snaps = [{"t": [], "h": []} for _ in realizations]
             counts = np.zeros((2, len(realizations)), dtype=np.int64)
-            self._record(0, h, rows, snaps, counts, stream)
+            self._record(0, h, rows, snaps, counts, stream, realizations)
         else:
             h, n, rows, snaps, counts = state
         lin = scheme.linearization(h)
@@ -126,10 +106,11 @@ class BatchEnsemble:
             counts[1] += ~positive
             n += 1
             if next_save < len(self.save_steps) and n == self.save_steps[next_save]:
-                self._record(n, h, rows, snaps, counts, stream)
+                self._record(n, h, rows, snaps, counts, stream, realizations)
                 next_save += 1
                 if progress and self.comm.rank == 0 and not p["quiet"] and len(realizations):
                     print(f"t={n * p['dt']:.4e} round {k + 1}: <R>={np.mean(rows['R'][-1]):.5g}"
+                          f" <front>={np.mean(rows['front'][-1]):.5g}"
                           f" accepted={1 - counts[0].sum() / max(n * len(realizations), 1):.3f}"
                           f" wall={time.perf_counter() - started:.1f}s", flush=True)
             self._maybe_checkpoint(k, n, h, rows, snaps, counts, realizations, runs,
@@ -138,10 +119,15 @@ class BatchEnsemble:
                  "rows": {key: np.array([row[i] for row in rows[key]]) for key in rows}}
                 for i, r in enumerate(realizations)]
 
-    def _record(self, n, h_free, rows, snaps, counts, stream):
+    def _record(self, n, h_free, rows, snaps, counts, stream, realizations):
         p = self.params
         full = self.full(h_free)
-        values = self.diagnostics(full)
+        shape = tuple(reversed(self.grid.sizes))
+        values = self.diagnostics(full.reshape((len(full),) + shape))
+        # every rank sees every member's wall gap, so that all act alike
+        seen = self.comm.allgather((list(realizations), list(values["wall_gap"])))
+        self.watch(n * p["dt"], [r for who, _ in seen for r in who],
+                   [g for _, gaps in seen for g in gaps])
         zero = np.zeros(len(full))
         values.update(limited_faces=zero, snes_failures=zero, step_rejections=zero,
                       rejections=counts[0].astype(float), nonpositive=counts[1].astype(float))
@@ -150,7 +136,6 @@ class BatchEnsemble:
             rows[key].append(np.array(values[key]))
         index = len(rows["t"]) - 1
         snap = p["snapshot_every"] and index % p["snapshot_every"] == 0
-        shape = tuple(reversed(self.grid.sizes))
         if snap:
             for i, s in enumerate(snaps):
                 s["t"].append(n * p["dt"])

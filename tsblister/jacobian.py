@@ -3,7 +3,8 @@
 J = dF/dU + shift dF/dUdot for the residual exactly as model.py writes it: interior rows,
 the pinned boundary rows (h_t = 0, psi = 0, p = p of the inward neighbour), closed faces,
 the periodic wrap (through the DMDA's ghost nodes), both face mobilities, the adhesion
-pressure, the Ito drift and the faded implicit noise source (noise.FaceNoise.source).
+pressure, the Ito drift, the faded implicit noise source (noise.FaceNoise.source) and the
+stage noise of ts_midpoint (noise.MidpointNoise.source).
 
 The sparsity pattern is built once, in DMDA ghosted-local indices, as COO entries that may
 repeat (PETSc sums repeated entries): each face contributes its own entries to its two nodes'
@@ -19,7 +20,7 @@ from petsc4py import PETSc
 
 from .grid import H, PSI, P
 from .model import _pair
-from .noise import FaceNoise
+from .noise import FaceNoise, MidpointNoise
 
 
 def mobility_derivatives(kind):
@@ -139,7 +140,8 @@ class AnalyticJacobian:
         # h rows: -D(Q) with the face quantity Q = m(h_lo, h_hi)(p_hi - p_lo)/dx + noise
         # + the Ito drift's (N^2/(2 dV)) s(h_lo, h_hi)/dx.
         noise = self._noise()
-        ito = 0.5 * self.problem.params["N"] ** 2 / g.dV if self.problem.ito else 0.0
+        ito = 0.5 * self.problem.params["N"] ** 2 / g.dV * self.problem.ito_scale \
+            if self.problem.ito else 0.0
         for axis in range(dim):
             dx = s[dim - 1 - axis]
             n_lo, n_hi = _pair(node, axis, dim)
@@ -153,7 +155,13 @@ class AnalyticJacobian:
             if ito:
                 dq_dh_lo = dq_dh_lo + ito / dx * self.s_a(h_lo, h_hi)
                 dq_dh_hi = dq_dh_hi + ito / dx * self.s_b(h_lo, h_hi)
-            if noise is not None:
+            if isinstance(noise, MidpointNoise):  # rate xi sqrt(m(h_lo, h_hi))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    half = np.where(noise.xi[axis] != 0, noise.rate * noise.xi[axis] /
+                                    (2.0 * np.sqrt(self.m(h_lo, h_hi))), 0.0)
+                dq_dh_lo = dq_dh_lo + half * self.m_a(h_lo, h_hi)
+                dq_dh_hi = dq_dh_hi + half * self.m_b(h_lo, h_hi)
+            elif noise is not None:
                 q = noise[1][axis]
                 r_lo, r_hi = _pair(fade_derivative(h, noise[0], noise[2]), axis, dim)
                 dq_dh_lo = dq_dh_lo + np.where(q > 0, 0.0, q * r_lo)
@@ -182,13 +190,16 @@ class AnalyticJacobian:
             yield P, c, self.boundary_core, P, self.neighbour, -1.0
 
     def _noise(self):
-        """(h at the interval start, frozen face fluxes, floor) of the implicit noise source."""
+        """The MidpointNoise of ts_midpoint, or (h at the interval start, frozen face fluxes,
+        floor) of the implicit noise source."""
         source = self.problem.noise_source
         if source is None:
             return None
         noise = getattr(source, "__self__", None)
         if not isinstance(noise, FaceNoise):
             raise TypeError("analytic Jacobian: problem.noise_source must be FaceNoise.source")
+        if isinstance(noise, MidpointNoise):
+            return noise
         h0, fluxes = noise.frozen
         return h0, fluxes, noise.floor
 

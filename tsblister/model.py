@@ -142,6 +142,10 @@ class Blister:
         self.face_mobility = mobility(params["mobility"])
         self.skew = mobility_skew(params["mobility"])
         self.ito = params["N"] > 0 and params["ito_correction"]
+        # ts_midpoint: the midpoint mobility of the noise supplies half of the Ito drift
+        self.midpoint = params["N"] > 0 and params["noise_scheme"] == "ts_midpoint"
+        self.ito_scale = 0.5 if self.midpoint else 1.0
+        self.stage = None  # ts_midpoint: (ts) -> None, readies the noise of the step
         self.local = grid.da.createLocalVec()
         self.boundary = grid.boundary_mask()
         self.noise_source = None  # implicit noise scheme: ghosted state -> dh/dt, owned nodes
@@ -188,7 +192,8 @@ class Blister:
         f[..., H] = udot[..., H] - flux_divergence(h, p, s, self.face_mobility,
                                                            self.grid.closed_faces)
         if self.ito:
-            f[..., H] -= ito_drift(h, s, self.params["N"], self.skew, self.grid.closed_faces)
+            f[..., H] -= self.ito_scale * ito_drift(h, s, self.params["N"], self.skew,
+                                                    self.grid.closed_faces)
         f[..., PSI] = psi[core] - laplacian(h, s)
         f[..., P] = p[core] - laplacian(psi, s) - adhesion_pressure(h[core], *self.adhesion)
         if self.grid.boundary_slabs:
@@ -199,13 +204,20 @@ class Blister:
 
     def ifunction(self, ts, t, U, Udot, F):
         """TS IFunction callback. A state with h <= 0 is outside the model's domain: the
-        residual is NaN, SNES fails, and TS retries the step with a smaller dt."""
+        residual is NaN, SNES fails, and TS retries the step with a smaller dt. The midpoint
+        form (ts_midpoint) solves for the stage X, and its end point X + dt Xdot/2 must be
+        positive too."""
         g = self.grid
+        if self.stage is not None:
+            self.stage(ts)
         gu = g.ghosted(U, self.local)
         f = g.owned(F, readonly=False)
-        self.residual(gu, g.owned(Udot), f)
+        udot = g.owned(Udot)
+        self.residual(gu, udot, f)
         if self.noise_source is not None:
             f[..., H] -= self.noise_source(gu)
         h = g.owned(U)[..., H]
+        if self.midpoint and h.size:
+            h = np.minimum(h, h + 0.5 * ts.getTimeStep() * udot[..., H])
         if h.size and h.min() <= 0.0:
             f[...] = np.nan

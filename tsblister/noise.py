@@ -260,6 +260,103 @@ class FaceNoise:
         return self.N * np.sqrt(dt / self.grid.dV) * self.divergence(fluxes)
 
 
+class MidpointNoise(FaceNoise):
+    """The noise of -blister_noise_scheme ts_midpoint, evaluated inside the implicit step.
+
+    TSTHETA with theta = 1/2 and the midpoint form (-ts_theta_endpoint false) solves for the
+    stage X = (h + y)/2 with Xdot = (y - h)/dt; the residual takes, at X,
+
+        N sqrt(1/(dt dV)) D( sqrt(m_f(X)) xi_f )   and half the Ito drift
+
+    (the Stratonovich form of the Gibbs-consistent SDE: the midpoint mobility supplies the
+    other half; the move of the midpoint scheme without its accept/reject). xi_f are the
+    normals of the Brownian path over the step [t, t + dt] (face_normals): the step is
+    sub-interval `position` of level `level` of noise interval n of -blister_noise_dt, so a
+    step that TS halves after a failed Newton solve, or a stage with h <= 0 at its midpoint
+    or end point (the residual is NaN there), is redone as two half steps of the same path
+    (the Brownian bridge), down to -blister_noise_depth levels below -blister_dt.
+    """
+
+    def __init__(self, problem, params):
+        super().__init__(problem, params["N"], params["seed"], params["noise_floor"])
+        self.base, self.level0 = params["noise_dt"] or params["dt"], noise_level(params)
+        self.depth = params["noise_depth"]
+        dim = self.grid.dim
+        self.lower, self.component, self.shapes = [], [], []
+        for axis in range(dim):
+            lo, _ = _pair(self.node_index, axis, dim)
+            self.lower.append(np.ascontiguousarray(lo).ravel().astype(np.int64))
+            self.component.append(np.full(lo.size, 0 if axis == dim - 1 else 1))
+            self.shapes.append(lo.shape)
+        self.key, self.xi, self.rate = None, None, 0.0
+        self.paths = [{} for _ in range(dim)]  # the bridge's shared ancestors, per axis
+
+    def sub_interval(self, t, dt):
+        """(interval, level, position) of the step [t, t + dt] in the Brownian tree."""
+        n = interval(t, self.base)
+        level = int(round(np.log2(self.base / dt)))
+        position = int(round((t - n * self.base) / dt))
+        if abs(self.base / 2 ** level - dt) > 1e-9 * dt or \
+                abs(n * self.base + position * dt - t) > 1e-6 * dt:
+            raise RuntimeError(f"ts_midpoint: the step [{t:.17g}, +{dt:.17g}] is not a "
+                               "dyadic sub-interval of -blister_noise_dt")
+        return n, level, position
+
+    def stage(self, ts):
+        """Ready xi and the rate for the step TS is solving (called by the residual)."""
+        t, dt = ts.getTime(), ts.getTimeStep()
+        n, level, position = self.sub_interval(t, dt)
+        key = (self.realization, n, level, position)
+        if key == self.key:
+            return
+        if level - self.level0 > self.depth:
+            raise PositivityError(f"ts_midpoint: the step at t={t:.6e} was refined "
+                                  f"{level - self.level0} times (-blister_noise_depth "
+                                  f"{self.depth}) and still failed")
+        members = np.array([self.realization])
+        self.xi = [face_normals(self.seed, members, n, level, position, lower, comp,
+                                path)[0].reshape(shape) * open_
+                   for lower, comp, shape, open_, path in
+                   zip(self.lower, self.component, self.shapes, self.open_faces, self.paths)]
+        self.rate, self.key = self.N / np.sqrt(dt * self.grid.dV), key
+
+    def source(self, gu):
+        """N sqrt(1/(dt dV)) D(sqrt(m_f) xi_f) at the ghosted stage state gu."""
+        m = self.problem.face_mobility
+        h = gu[..., H]
+        fluxes = []
+        for axis, xi in enumerate(self.xi):
+            lo, hi = _pair(h, axis, h.ndim)
+            fluxes.append(self.rate * np.sqrt(np.maximum(m(lo, hi), 0.0)) * xi)
+        return self.divergence(fluxes)
+
+
+DEPTH_MAX = 30  # levels of refinement below -blister_dt that dyadic_step resolves
+
+
+def noise_level(params):
+    """Level of -blister_dt in the Brownian tree of -blister_noise_dt: dt = noise_dt/2^level."""
+    from .options import InputError
+
+    base = params["noise_dt"] or params["dt"]
+    level = int(round(np.log2(base / params["dt"])))
+    if level < 0 or abs(base / 2 ** level - params["dt"]) > 1e-9 * params["dt"]:
+        raise InputError(f"-blister_dt: {params['dt']:g} must be -blister_noise_dt "
+                         f"({base:g}) over a power of 2")
+    return level
+
+
+def dyadic_step(t, dt):
+    """The step after a refined one: the longest dt/2^j of which t's offset in its interval
+    of dt is a multiple, so that the step is a node of the Brownian tree (dt at a boundary)."""
+    offset = t / dt - np.floor(t / dt + 1e-9)
+    if offset < 1e-9 or offset > 1 - 1e-9:
+        return next_step(t, dt)
+    k = int(round(offset * 2 ** DEPTH_MAX))  # t carries the round-off of its steps
+    j = DEPTH_MAX - ((k & -k).bit_length() - 1)
+    return dt / 2 ** j
+
+
 class PositivityError(Exception):
     """h reached zero or below: the run cannot go on."""
 
@@ -306,6 +403,16 @@ def make_noise(problem, params):
             noise.freeze(ts.getSolution(), n + 1, dt)
             problem.noise_source = noise.source
 
+    if params["noise_scheme"] == "ts_midpoint":
+        noise = MidpointNoise(problem, params)
+
+        def set_source(ts):
+            problem.noise_source, problem.stage = noise.source, noise.stage
+
+        def consistent(ts):  # psi and p of y = 2 X - h; exact but for a nonlinear adhesion
+            problem.make_consistent(ts.getSolution())
+
+        return noise, set_source, consistent if any(problem.adhesion[:2]) else None
     if params["noise_scheme"] == "explicit":
         return noise, None, post_step
     return noise, pre_step, None

@@ -113,10 +113,18 @@ OPTIONS = (
     Option("noise_scheme", "choice", "auto",
            "batched Metropolis-adjusted steps, exactly Gibbs-invariant (docs/noise.md): "
            "midpoint (implicit-midpoint proposal, 1D pinned only, converged in dt) or "
-           "metropolis (frozen-mobility proposal, any grid); auto: midpoint where it runs, "
-           "else metropolis; TS schemes: implicit (frozen increment as a source in the step) "
-           "or explicit (added after it)",
-           choices=("auto", "midpoint", "metropolis", "implicit", "explicit"), role="stream"),
+           "metropolis (frozen-mobility proposal, any grid); TS schemes: ts_midpoint (the "
+           "implicit midpoint step in TSTHETA, noise and mobility at the stage, refined on "
+           "the Brownian bridge where it fails), implicit (Crank-Nicolson, frozen increment "
+           "as a source) or explicit (added after the step); auto: midpoint in 1D pinned, "
+           "ts_midpoint in 2D, metropolis in 1D periodic",
+           choices=("auto", "midpoint", "metropolis", "ts_midpoint", "implicit", "explicit"),
+           role="stream"),
+    Option("noise_depth", "int", 12,
+           "ts_midpoint: a step whose Newton fails, or whose stage or end point has h <= 0, "
+           "is redone as two half steps of the same Brownian path, at most this many levels "
+           "below -blister_dt (then the run stops, status 4)",
+           check=(lambda v: 0 <= v <= 20, "must be in [0, 20]"), role="run"),
     Option("batch", "int", 40, "midpoint and metropolis: members integrated together in one batch",
            check=(lambda v: v >= 1, "must be >= 1"), role="stream"),
     Option("noise_dt", "real", 0.0,
@@ -150,6 +158,23 @@ OPTIONS = (
     Option("snapshot_every", "int", 1, "store h at every k-th save time (0: never)",
            check=_nonnegative(), role="schedule"),
     Option("quiet", "bool", False, "no progress lines", role="run"),
+    # the blister region of the diagnostics (diagnostics.py)
+    Option("contour", "real", 3.0,
+           "the blister region: connected nodes with h > contour * eps around the maximum "
+           "of h (3: the paper's h = 0.03 contour)",
+           check=(lambda v: v > 1, "must be > 1"), role="schedule"),
+    Option("fragment_fraction", "real", 0.1,
+           "pieces of h > contour * eps apart from the one holding the maximum belong to the "
+           "region when their excess volume int (h - eps)_+ is at least this fraction of "
+           "that piece's (a blister split at a thin neck stays whole; film spikes stay out)",
+           check=(lambda v: 0 < v <= 1, "must be in (0, 1]"), role="schedule"),
+    Option("wall_gap", "real", 0.1,
+           "say so (one line, and the output's wall_contact attribute) when the blister "
+           "region of a realization comes within this distance of the boundary (0: never)",
+           check=_nonnegative(), role="run"),
+    Option("wall_action", "choice", "warn",
+           "on -blister_wall_gap: warn and go on, or fail (exit status 4: the box is too "
+           "small for the run to measure the blister)", choices=("warn", "fail"), role="run"),
     # checkpoints
     Option("checkpoint", "string", "", "checkpoint file, rewritten atomically (empty: none)",
            role="run"),
@@ -215,7 +240,8 @@ def read_options(database):
         values[opt.name] = value
     if values["noise_scheme"] == "auto":
         one_to_one = values["dim"] == 1 and values["bc"] == "pinned"  # metropolis.Midpoint
-        values["noise_scheme"] = "midpoint" if one_to_one else "metropolis"
+        values["noise_scheme"] = "midpoint" if one_to_one else \
+            "ts_midpoint" if values["dim"] == 2 else "metropolis"
     return values
 
 

@@ -1,19 +1,23 @@
 """The HDF5 output file: self-describing, written by rank 0, flushed at every save.
 
 Layout
-  /diagnostics/{t, mass, H, R, X}   one row per save time (X: [nt] in 1D, [nt, 2] in 2D);
-                                    for an ensemble, the means over the realizations done
+  /diagnostics/{t, mass, H, R, X, R_domain, front, wall_gap, film_rms, pieces}
+                                    one row per save time (X: [nt] in 1D, [nt, 2] in 2D;
+                                    diagnostics.py); for an ensemble, the means over the
+                                    realizations done
   /interventions/{limited_faces, snes_failures, step_rejections}
                                     cumulative counts at each row (ensemble: summed)
   /snapshots/{t, h}                 h: [ns, nx] or [ns, ny, nx], x fastest (ensemble: the
                                     first realization)
-  /ensemble/{R, H, mass}            [M, nt] per realization, with {R,H,mass}_mean and _sem
+  /ensemble/{R, H, mass, front, ...} [M, nt] per realization, each with _mean and _sem
   /ensemble/{limited_faces, ...}    [M, nt] the interventions of each realization
   /ensemble/h_mean                  [ns, ...] mean height at the snapshot times
   /grid/{x, y}                      node coordinates
   attributes: every PETSc option of the run ("options", in options-file form), each
   -blister_ parameter under /parameters, versions, rank count, "status" (running,
-  finished, or why the run stopped), and for ensembles "realizations_done".
+  finished, or why the run stopped), for ensembles "realizations_done", and
+  "wall_contact" once the blister region of a realization came within -blister_wall_gap
+  of the boundary (the first such row: the box is too small from there on).
 """
 
 import datetime
@@ -23,14 +27,21 @@ import h5py
 import numpy as np
 
 from .options import InputError
-from .trackers import DIAGNOSTICS, INTERVENTIONS
+from .trackers import DIAGNOSTICS, INTERVENTIONS, wall_message
 
 DESCRIPTIONS = {
     "t": "time of the row",
     "mass": "int h dx (trapezoidal rule)",
     "H": "max h",
-    "R": "second-moment radius of (h - eps)_+",
-    "X": "centre of mass of (h - eps)_+ (x[, y])",
+    "R": "second-moment radius of (h - eps)_+ over the blister region",
+    "X": "centre of mass of (h - eps)_+ over the blister region (x[, y])",
+    "R_domain": "second-moment radius of (h - eps)_+ over the whole domain (film and box "
+                "included)",
+    "front": "1D: half the distance between the blister region's outer contour crossings; "
+             "2D: radius of the disc of the region's area",
+    "wall_gap": "smallest distance from the blister region to the boundary (inf: periodic)",
+    "film_rms": "rms of h - eps outside the blister region",
+    "pieces": "pieces of h > contour eps in the blister region (1 unless it split)",
     "h": "film height at the nodes, x fastest",
     "limited_faces": "noise face fluxes scaled by the positivity limiter (cumulative)",
     "snes_failures": "failed Newton solves, retried with a smaller step (cumulative)",
@@ -80,9 +91,11 @@ class Output:
         replaces PATH. So a restart never reads the output a killed run left (possibly
         half-written), and its output is the uninterrupted run's row for row."""
         self.file, self.restarts = None, restarts
+        self.wall_gap, self.first = params["wall_gap"], params["realization_first"]
         if not path or not writer:
             return
         target, path = path, (path + ".tmp" if restarts else path)
+        self.path = target
         try:
             f = self.file = h5py.File(path, "w")
         except OSError as err:
@@ -135,6 +148,7 @@ class Output:
         if self.file is None:
             return
         _append(self.file["diagnostics/t"], t)
+        self._wall([t], [values["wall_gap"]], [self.first])
         for name in DIAGNOSTICS:
             _append(self.file["diagnostics"][name], values[name])
         for name in INTERVENTIONS:
@@ -152,11 +166,16 @@ class Output:
         m = len(runs)
         rows = [r["rows"] for r in runs]
         e = f["ensemble"]
-        for name in ("R", "H", "mass"):
+        gaps = np.array([r["wall_gap"] for r in rows])
+        self._wall(rows[0]["t"], gaps.min(axis=0),
+                   [runs[i]["realization"] for i in gaps.argmin(axis=0)])
+        for name in DIAGNOSTICS:
             stack = np.array([r[name] for r in rows])
             _replace(e, name, stack, f"{DESCRIPTIONS[name]}, one row per realization")
             _replace(e, f"{name}_mean", stack.mean(axis=0), f"ensemble mean of {name}")
-            sem = stack.std(axis=0, ddof=1) / np.sqrt(m) if m > 1 else np.full(stack.shape[1], np.nan)
+            with np.errstate(invalid="ignore"):  # wall_gap is inf on periodic grids
+                sem = stack.std(axis=0, ddof=1) / np.sqrt(m) if m > 1 else \
+                    np.full(stack.shape[1:], np.nan)
             _replace(e, f"{name}_sem", sem, f"standard error of the mean of {name}")
         snaps = np.array([r["snapshots"]["h"] for r in runs])
         _replace(e, "h_mean", snaps.mean(axis=0), "ensemble mean of h at /snapshots/t")
@@ -180,9 +199,72 @@ class Output:
         f.attrs["realizations_done"] = m
         f.flush()
 
+    def _wall(self, t, gaps, realizations):
+        """Record the first row whose wall gap is below -blister_wall_gap (attribute
+        wall_contact), once; an ensemble rewrite records the earliest over its members."""
+        close = np.flatnonzero(np.asarray(gaps, dtype=float) < self.wall_gap)
+        if not close.size or "wall_contact" in self.file.attrs:
+            return
+        k = close[0]
+        self.file.attrs["wall_contact"] = wall_message(t[k], realizations[k], gaps[k],
+                                                       self.wall_gap)
+
     def close(self, status):
+        """Set the status and close; a 2D file gets its XDMF description beside it."""
         if self.file is None:
             return
-        self.file.attrs["status"] = status
-        self.file.close()
+        f = self.file
+        f.attrs["status"] = status
+        dim = len(f["grid"])
+        f.close()
         self.file = None
+        if dim == 2:
+            write_xdmf(self.path)
+
+
+def xdmf(path):
+    """The XDMF 3 text that describes the snapshots of the 2D output `path` for ParaView or
+    VisIt: a temporal collection of rectilinear grids (/grid/x, /grid/y), one per snapshot
+    time, with h (and the ensemble's h_mean) as hyperslabs of the HDF5 datasets."""
+    with h5py.File(path, "r") as f:
+        nx, ny = f["grid/x"].shape[0], f["grid/y"].shape[0]
+        times = f["snapshots/t"][()]
+        fields = [name for name in ("snapshots/h", "ensemble/h_mean") if name in f and
+                  f[name].ndim == 3 and f[name].shape[0] == times.size]
+        shapes = {name: f[name].shape for name in fields}
+    name = os.path.basename(path)
+
+    def hdf(dataset, dims):
+        return (f'<DataItem Dimensions="{dims}" NumberType="Float" Precision="8" '
+                f'Format="HDF">{name}:/{dataset}</DataItem>')
+
+    lines = ['<?xml version="1.0" ?>', '<Xdmf Version="3.0">', ' <Domain>',
+             '  <Grid Name="snapshots" GridType="Collection" CollectionType="Temporal">']
+    for k, t in enumerate(times):
+        lines += [f'   <Grid Name="snapshot {k}" GridType="Uniform">',
+                  f'    <Time Value="{t:.17g}"/>',
+                  f'    <Topology TopologyType="2DRectMesh" Dimensions="{ny} {nx}"/>',
+                  '    <Geometry GeometryType="VXVY">',
+                  f'     {hdf("grid/x", nx)}', f'     {hdf("grid/y", ny)}', '    </Geometry>']
+        for field in fields:
+            ns = shapes[field][0]
+            lines += [f'    <Attribute Name="{field.split("/")[-1]}" AttributeType="Scalar" '
+                      'Center="Node">',
+                      f'     <DataItem ItemType="HyperSlab" Dimensions="{ny} {nx}" '
+                      'Type="HyperSlab">',
+                      f'      <DataItem Dimensions="3 3" Format="XML">{k} 0 0 1 1 1 1 {ny} {nx}'
+                      '</DataItem>',
+                      f'      {hdf(field, f"{ns} {ny} {nx}")}', '     </DataItem>',
+                      '    </Attribute>']
+        lines.append('   </Grid>')
+    lines += ['  </Grid>', ' </Domain>', '</Xdmf>', '']
+    return "\n".join(lines)
+
+
+def write_xdmf(path):
+    """Write xdmf(path) to PATH with .xmf for .h5 (atomically: a reader never sees half)."""
+    target = os.path.splitext(path)[0] + ".xmf"
+    with open(target + ".tmp", "w") as fh:
+        fh.write(xdmf(path))
+    os.replace(target + ".tmp", target)
+    return target

@@ -9,9 +9,9 @@ from .checkpoint import scatter_state
 from .diagnostics import Diagnostics
 from .grid import Grid
 from .model import Blister
-from .noise import PositivityError, make_noise, next_step
+from .noise import PositivityError, dyadic_step, make_noise, next_step
 from .stepping import make_ts
-from .trackers import SaveTracker
+from .trackers import SaveTracker, WallWatch
 
 
 class RunStopped(Exception):
@@ -44,13 +44,15 @@ class Simulation:
                          default_nodes=201 if params["dim"] == 1 else 81)
         self.problem = Blister(self.grid, params)
         self.ts, self.solver_defaults = make_ts(self.problem, params)
-        self.diagnostics = Diagnostics(self.grid, params["eps"])
+        self.diagnostics = Diagnostics.of(self.grid, params)
         self.noise, self.pre_step, self.post_noise = (None, None, None)
         if params["N"] > 0:
             self.noise, self.pre_step, self.post_noise = make_noise(self.problem, params)
+        self.step_after = dyadic_step if params["noise_scheme"] == "ts_midpoint" else next_step
         self.realization = 0
         self._counts0 = (0, 0)
         self._mpi = self.grid.da.comm.tompi4py()
+        self.watch = WallWatch(params, RunStopped, self._mpi)  # once per run, not per member
 
     def counters(self):
         """Cumulative interventions of the current realization, summed over ranks."""
@@ -74,7 +76,8 @@ class Simulation:
         U = self.problem.initial_state()
         self.problem.noise_source = None
         tracker = SaveTracker(self.grid, self.diagnostics, p, self.counters, stream,
-                              progress=progress)
+                              progress=progress,
+                              watch=lambda t, gap: self.watch(t, [realization], [gap]))
         counted = (0, 0)
         if resume is None:
             t0, step0, dt0 = 0.0, 0, p["dt"]
@@ -104,8 +107,8 @@ class Simulation:
             if self.post_noise is not None:
                 self.post_noise(ts)
             t = ts.getTime()
-            if p["N"] > 0:  # on to the next interval boundary after a subdivided one
-                ts.setTimeStep(next_step(t, p["dt"]))
+            if p["N"] > 0:  # on to the next interval boundary (ts_midpoint: the next node
+                ts.setTimeStep(self.step_after(t, p["dt"]))  # of the Brownian tree)
             tracker(ts)
             boundary = p["N"] == 0 or abs(t / p["dt"] - round(t / p["dt"])) < 1e-6
             if not boundary:
@@ -134,7 +137,7 @@ class Simulation:
             cause = err.__cause__ if err.__cause__ is not None else err
             if isinstance(cause, PositivityError):
                 raise RunStopped(f"realization {realization}: {cause}") from None
-            if isinstance(cause, (Interrupted, KeyboardInterrupt)):
+            if isinstance(cause, (Interrupted, RunStopped, KeyboardInterrupt)):
                 raise cause from None
             raise
         finally:

@@ -74,10 +74,11 @@ def make_ts(problem, params):
     if noisy:
         ts.setTheta(0.5)
         fixed_step_for_noise(defaults)
-        if params["noise_dt"] and abs(params["noise_dt"] - params["dt"]) > 1e-12 * params["dt"]:
+        if params["noise_scheme"] != "ts_midpoint" and params["noise_dt"] and \
+                abs(params["noise_dt"] - params["dt"]) > 1e-12 * params["dt"]:
             raise InputError(f"-blister_noise_dt {params['noise_dt']:g}: the TS noise schemes "
                              "draw one increment per -blister_dt; Brownian-bridge levels need "
-                             "-blister_noise_scheme metropolis or midpoint")
+                             "-blister_noise_scheme ts_midpoint, metropolis or midpoint")
     ts.setIFunction(problem.ifunction, da.createGlobalVec())
     ts.setTime(0.0)
     ts.setTimeStep(params["dt"])
@@ -114,8 +115,13 @@ def make_ts(problem, params):
         # through the assembled matrix structure is right for all.
         defaults.set("snes_fd_color_use_mat", "1")
     galerkin_multigrid(defaults, rebuild_its)
+    midpoint = noisy and params["noise_scheme"] == "ts_midpoint"
+    if midpoint:
+        defaults.set("ts_theta_endpoint", "false")
     ts.setFromOptions()
-    if noisy and ts.getType() in ONE_STEP and not PETSc.Options().hasName("ts_theta_endpoint"):
+    if midpoint:
+        check_midpoint(ts)
+    elif noisy and ts.getType() in ONE_STEP and not PETSc.Options().hasName("ts_theta_endpoint"):
         # With noise, solve for the end point of a theta step, so that the accepted state is
         # the one whose positivity the residual checked (the midpoint form extrapolates
         # 2 X - X0 from it). Deterministic runs keep the midpoint form: its adaptive error
@@ -258,6 +264,16 @@ def fixed_step_for_noise(defaults):
         raise InputError(f"-ts_adapt_type {opts.getString('ts_adapt_type')}: noise "
                          "(-blister_N > 0) needs the fixed step -blister_dt (-ts_adapt_type none)")
     defaults.set("ts_adapt_type", "none")
+
+
+def check_midpoint(ts):
+    """ts_midpoint is TSTHETA's midpoint rule: theta 1/2, the stage form (the residual holds
+    the noise of the stage X = (h + y)/2)."""
+    if ts.getType() != PETSc.TS.Type.THETA or ts.getTheta() != 0.5 or ts.getThetaEndpoint():
+        raise InputError("-blister_noise_scheme ts_midpoint: is TSTHETA's implicit midpoint "
+                         "rule (-ts_type theta -ts_theta_theta 0.5 -ts_theta_endpoint false); "
+                         f"got -ts_type {ts.getType()}, theta {ts.getTheta():g}, endpoint "
+                         f"{ts.getThetaEndpoint()}")
 
 
 def check_one_step(ts):

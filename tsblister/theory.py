@@ -192,24 +192,30 @@ def gibbs_comparison(films, reference, spacing, bins=6):
     return out
 
 
-def pinned_gibbs_modes(nodes, dx, N):
-    """The Gibbs Gaussian of a 1D film pinned to h = 1 at both ends (psi = 0 there), on the
-    plane of the interior's mass: E = dx sum (lap h)^2/2 over the interior is the quadratic
-    form of L = dx lap^2. Returns (modes [interior, interior - 1] orthonormal on that plane,
-    their exact variances kT/lambda)."""
+def pinned_gibbs_modes(nodes, dx, N, dim=1):
+    """The Gibbs Gaussian of a film pinned to h = 1 on the boundary (psi = 0 there), in 1D
+    or on a square of nodes^2 in 2D, on the plane of the interior's mass: E = dV sum
+    (lap h)^2/2 over the interior is the quadratic form of L = dV lap_D^2 (lap_D the
+    Laplacian of the interior with h - 1 = 0 on the boundary). Returns (modes [interior,
+    interior - 1] orthonormal on that plane, in the interior's natural order, and their
+    exact variances kT/lambda, in ascending lambda)."""
     n = nodes - 2
-    lap = (np.diag(np.full(n, -2.0)) + np.diag(np.ones(n - 1), 1) + np.diag(np.ones(n - 1), -1))
-    L = dx * (lap / dx ** 2) @ (lap / dx ** 2)
-    q, _ = np.linalg.qr(np.hstack([np.ones((n, 1)), np.eye(n)[:, :-1]]))
+    lap = (np.diag(np.full(n, -2.0)) + np.diag(np.ones(n - 1), 1) +
+           np.diag(np.ones(n - 1), -1)) / dx ** 2
+    if dim == 2:
+        lap = np.kron(np.eye(n), lap) + np.kron(lap, np.eye(n))
+    L = dx ** dim * lap @ lap
+    m = n ** dim
+    q, _ = np.linalg.qr(np.hstack([np.ones((m, 1)), np.eye(m)[:, :-1]]))
     plane = q[:, 1:]
     lam, V = np.linalg.eigh(plane.T @ L @ plane)
     return plane @ V, 0.5 * N ** 2 / lam
 
 
-def pinned_gibbs_samples(nodes, dx, N, count, rng):
-    """Independent interior films [count, nodes - 2] of the pinned Gibbs measure at mean
-    height 1, conditioned on min h > 0 by rejection; (films, fraction kept)."""
-    modes, var = pinned_gibbs_modes(nodes, dx, N)
+def pinned_gibbs_samples(nodes, dx, N, count, rng, dim=1):
+    """Independent interior films [count, interior nodes] of the pinned Gibbs measure at
+    mean height 1, conditioned on min h > 0 by rejection; (films, fraction kept)."""
+    modes, var = pinned_gibbs_modes(nodes, dx, N, dim)
     kept, drawn = [], 0
     while sum(len(k) for k in kept) < count:
         films = 1.0 + (rng.standard_normal((max(count, 64), len(var))) * np.sqrt(var)) @ modes.T
@@ -218,14 +224,20 @@ def pinned_gibbs_samples(nodes, dx, N, count, rng):
     return np.concatenate(kept)[:count], sum(len(k) for k in kept) / drawn
 
 
-def pinned_gibbs_comparison(films, reference, modes):
-    """As gibbs_comparison for a pinned 1D film: films [realizations, times, interior], the
-    variance of each mode of pinned_gibbs_modes and the fraction of h below the reference's
+def pinned_gibbs_comparison(films, reference, modes, bins=None):
+    """As gibbs_comparison for a pinned film: films [realizations, times, interior], the
+    variance of each mode of pinned_gibbs_modes (or their mean over `bins` groups of modes
+    of neighbouring eigenvalues, for 2D) and the fraction of h below the reference's
     QUANTILES, each against the exact reference samples."""
     films, reference = np.asarray(films, float), np.asarray(reference, float)
     R = films.shape[0]
     sim = np.mean(((films - 1.0) @ modes) ** 2, axis=1)
-    out = _z(sim, ((reference - 1.0) @ modes) ** 2, "S")
+    ref = ((reference - 1.0) @ modes) ** 2
+    if bins:
+        groups = np.array_split(np.arange(modes.shape[1]), bins)
+        sim = np.stack([sim[:, g].mean(axis=1) for g in groups], axis=1)
+        ref = np.stack([ref[:, g].mean(axis=1) for g in groups], axis=1)
+    out = _z(sim, ref, "S")
     levels = np.quantile(reference, QUANTILES)
     out["quantile"] = levels
     out.update(_z(np.array([(films.reshape(R, -1) < q).mean(axis=1) for q in levels]).T,

@@ -13,9 +13,9 @@ import time
 
 import numpy as np
 
+from .diagnostics import NAMES as DIAGNOSTICS
 from .grid import H
 
-DIAGNOSTICS = ("mass", "H", "R", "X")
 INTERVENTIONS = ("limited_faces", "snes_failures", "step_rejections", "rejections", "nonpositive")
 
 
@@ -34,17 +34,52 @@ def save_times(params):
     return times
 
 
+class WallWatch:
+    """Says once, in one line, when the blister region of a realization first comes within
+    -blister_wall_gap of the boundary; with -blister_wall_action fail it raises `error`
+    instead. Called with the same numbers on every rank, so every rank acts alike."""
+
+    def __init__(self, params, error, comm=None):
+        self.gap, self.fail, self.error = params["wall_gap"], params["wall_action"] == "fail", error
+        self.quiet = params["quiet"] or (comm is not None and comm.rank != 0)
+        self.said = False
+
+    def __call__(self, t, realizations, gaps):
+        gaps = np.asarray(gaps, dtype=float)
+        close = np.flatnonzero(gaps < self.gap)
+        if self.said or not self.gap or not close.size:
+            return
+        k = close[np.argmin(gaps[close])]
+        text = wall_message(t, realizations[k], gaps[k], self.gap)
+        if self.fail:
+            raise self.error(f"{text} (-blister_wall_action fail)")
+        self.said = True
+        if not self.quiet:
+            print(f"tsblister: warning: {text}", file=sys.stderr, flush=True)
+
+
+def wall_message(t, realization, gap, limit):
+    return (f"the blister region of realization {int(realization)} came within {gap:.4g} of "
+            f"the boundary at t={t:.4e} (-blister_wall_gap {limit:g}): the box is too small "
+            f"to measure the blister beyond this time")
+
+
 class SaveTracker:
     """Rows of diagnostics and interventions at the save times, kept and (optionally) written.
 
-    `stream` is an Output to append each row to as it comes (single runs), or None.
+    The diagnostics are computed on rank 0 from the gathered heights, as one member of a
+    batch (diagnostics.py), and shared with every rank. `stream` is an Output to append each
+    row to as it comes (single runs), or None; `watch(t, gap)` sees each row's wall gap.
     """
 
-    def __init__(self, grid, diagnostics, params, counters, stream=None, progress=True):
+    def __init__(self, grid, diagnostics, params, counters, stream=None, progress=True,
+                 watch=None):
         self.grid = grid
         self.diagnostics = diagnostics
         self.counters = counters  # () -> {intervention name: cumulative count}
         self.stream = stream
+        self.watch = watch
+        self.comm = grid.da.comm.tompi4py()
         self.times = save_times(params)
         self.snapshot_every = params["snapshot_every"]
         self.quiet = params["quiet"] or not progress or grid.da.comm.getRank() != 0
@@ -55,22 +90,25 @@ class SaveTracker:
         self.started = time.perf_counter()
 
     def record(self, t, U, ts=None):
-        values = dict(self.diagnostics(U), **self.counters())
+        full = self.grid.natural_gather(U)
+        h = None if full is None else full[..., H]
+        values = None
+        if h is not None:
+            values = {k: v[0].copy() if np.ndim(v) > 1 else v[0]
+                      for k, v in self.diagnostics(h[None]).items()}
+        values = dict(self.comm.bcast(values, root=0), **self.counters())
         self.rows["t"].append(t)
         for key, value in values.items():
             self.rows[key].append(value)
         snap = self.snapshot_every and (len(self.rows["t"]) - 1) % self.snapshot_every == 0
-        h = None
         if snap:
-            full = self.grid.natural_gather(U)
-            h = None if full is None else full[..., H]
             self.snapshots["t"].append(t)
             self.snapshots["h"].append(h)
         if self.stream is not None:
             self.stream.append_row(t, values, h if snap else None, snap)
         if not self.quiet:
             line = f"t={t:.4e} mass={values['mass']:.10g} H={values['H']:.5g} " \
-                   f"R={values['R']:.5g}"
+                   f"R={values['R']:.5g} front={values['front']:.5g}"
             if ts is not None:
                 line += (f" dt={ts.getTimeStep():.3e} steps={ts.getStepNumber()}"
                          f" newton={ts.getSNESIterations()}")
@@ -78,6 +116,8 @@ class SaveTracker:
                 line += f" limited={values['limited_faces']}"
             line += f" wall={time.perf_counter() - self.started:.2f}s"
             print(line, file=sys.stdout, flush=True)
+        if self.watch is not None:
+            self.watch(t, values["wall_gap"])
 
     def __call__(self, ts):
         t = ts.getTime()

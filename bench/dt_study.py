@@ -1,7 +1,7 @@
 """Convergence in dt on one Brownian path: options/n8.opts at dt, dt/2, dt/4, ... with
 -blister_noise_dt fixed, so every run sees the same path (noise.face_normals).
 
-Prints <R>(t) at the chosen times with its standard error over the realizations, the
+Prints <R>(t) (or --quantity front, H, R_domain) at the chosen times with its standard error over the realizations, the
 mean pathwise |R_dt - R_dt/2| (same realization, same path) with its standard error, the
 exponent of <R> over [1e-4, 1e-3] with a jackknife 95% interval over the realizations, the
 acceptance and the wall time of each run.
@@ -40,7 +40,7 @@ def run(dt, base, args, out):
         e = f["ensemble"]
         steps = round(args.t_end / dt)
         rejected = e["rejections"][:, -1].sum() / (steps * args.realizations)
-        return f["diagnostics/t"][:], e["R"][:], 1 - rejected, wall
+        return f["diagnostics/t"][:], e[args.quantity][:], 1 - rejected, wall
 
 
 def main():
@@ -54,6 +54,8 @@ def main():
     ap.add_argument("--t-end", type=float, default=1e-3)
     ap.add_argument("--ranks", type=int, default=2)
     ap.add_argument("--out", default="out/dt_study")
+    ap.add_argument("--quantity", default="R", choices=("R", "front", "H", "R_domain"),
+                    help="the diagnostic compared (the blister region's R by default)")
     ap.add_argument("extra", nargs="*", help="more tsblister options (after --)")
     args = ap.parse_args()
     os.makedirs(ROOT / args.out, exist_ok=True)

@@ -183,3 +183,26 @@ def test_plot_without_matplotlib_says_so_in_one_line():
     assert r.returncode == 2, r.stderr
     assert r.stderr.strip().splitlines() == [
         "tsblister.plot: error: needs matplotlib: pip install 'tsblister[plot]'"]
+
+
+@pytest.mark.parametrize("scheme", [[], ["-blister_N", 8, "-blister_dt", 1e-8,
+                                         "-blister_realizations", 3]])
+def test_a_blister_near_the_wall_is_said_and_can_fail_the_run(tmp_path, scheme):
+    """[-0.3, 0.3]: the initial blister (front 0.21) is within 0.1 of the wall from t = 0.
+    The TS run (N = 0) and the batched midpoint ensemble say so in one line and record it;
+    with -blister_wall_action fail they stop with status 4."""
+    small = ["-blister_L", 0.3, "-da_grid_x", 13, "-blister_t_end", 1e-7, "-blister_nsave", 2,
+             "-blister_quiet", *scheme]
+    out = tmp_path / "warn.h5"
+    r = run_cli(*small, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "came within" in lines[0] and "t=0.0000e+00" in lines[0], r.stderr
+    with h5py.File(out, "r") as f:
+        assert "came within" in f.attrs["wall_contact"]
+        assert f["diagnostics/wall_gap"][0] == pytest.approx(0.3 - 0.2, abs=1e-12)
+    r = run_cli(*small, "-blister_wall_action", "fail", "-blister_output", tmp_path / "fail.h5")
+    assert r.returncode == 4
+    assert len(r.stderr.strip().splitlines()) == 1 and "wall_action fail" in r.stderr
+    r = run_cli(*small, "-blister_wall_gap", 0, "-blister_output", tmp_path / "off.h5")
+    assert r.returncode == 0 and not r.stderr.strip()

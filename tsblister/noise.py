@@ -24,6 +24,7 @@ import numpy as np
 
 from .grid import H
 from .model import _pair, divergence
+from .options import InputError
 
 _M0, _M1 = np.uint64(0xD2511F53), np.uint64(0xCD9E8D57)
 _W0, _W1 = 0x9E3779B9, 0xBB67AE85
@@ -336,8 +337,6 @@ DEPTH_MAX = 30  # levels of refinement below -blister_dt that dyadic_step resolv
 
 def noise_level(params):
     """Level of -blister_dt in the Brownian tree of -blister_noise_dt: dt = noise_dt/2^level."""
-    from .options import InputError
-
     base = params["noise_dt"] or params["dt"]
     level = int(round(np.log2(base / params["dt"])))
     if level < 0 or abs(base / 2 ** level - params["dt"]) > 1e-9 * params["dt"]:

@@ -86,6 +86,8 @@ class Run:
     H_sem: np.ndarray
     R_all: np.ndarray  # [M, times] per realization (one row for a single run)
     H_all: np.ndarray
+    front: np.ndarray  # the blister region's front (NaN in files written before it)
+    front_sem: np.ndarray
     snap_t: np.ndarray
     snap_h: np.ndarray  # first realization
     h_mean: np.ndarray  # ensemble mean (= snap_h for a single run)
@@ -147,11 +149,15 @@ def load_run(path):
                 raise EmptyRun(f"{path}: no saved rows yet (status {_attr(f, 'status')})")
             t = np.asarray(d["t"][:nt], float)
             rows = {k: np.asarray(d[k][:nt], float) for k in ("R", "H", "X")}
+            rows["front"] = np.asarray(d["front"][:nt], float) if "front" in d else \
+                np.full(nt, np.nan)
             ens = f.get("ensemble")
             M = int(ens["R"].shape[0]) if ens is not None and "R" in ens else 1
             nan = np.full(nt, np.nan)
             R_sem = np.asarray(ens["R_sem"][:nt], float) if M > 1 else nan
             H_sem = np.asarray(ens["H_sem"][:nt], float) if M > 1 else nan
+            front_sem = np.asarray(ens["front_sem"][:nt], float) \
+                if M > 1 and "front_sem" in ens else nan
             every = {k: np.asarray(ens[k][:, :nt], float) if M > 1 else rows[k][None, :]
                      for k in ("R", "H")}
             s = f["snapshots"]
@@ -164,6 +170,7 @@ def load_run(path):
                 path=path, N=float(par["N"]), dim=int(par["dim"]), eps=float(par["eps"]),
                 M=M, status=_attr(f, "status"), t=t, R=rows["R"], H=rows["H"],
                 X=rows["X"], R_sem=R_sem, H_sem=H_sem, R_all=every["R"], H_all=every["H"],
+                front=rows["front"], front_sem=front_sem,
                 snap_t=snap_t,
                 snap_h=snap_h, h_mean=h_mean, x=np.asarray(g["x"][...], float),
                 y=np.asarray(g["y"][...], float) if "y" in g else np.empty(0))
@@ -569,20 +576,28 @@ def fig5(camp, args):
 
 
 def _fig5_radius(ax, runs, colors, det, sto):
+    """<front>(t) of the blister region with its 95% band (1.96 SE over the realizations),
+    or <R> for files written before the front was a diagnostic."""
+    fronts = all(np.isfinite(r.front).any() for r in runs)
     for r in runs:
-        t, R, sem = _positive(r.t, r.R, r.R_sem)
+        y, sem = (r.front, r.front_sem) if fronts else (r.R, r.R_sem)
+        t, y, sem = _positive(r.t, y, sem)
+        name = r"\mathrm{front}" if fronts else "R"
         if r.M > 1:
-            ax.errorbar(t, R, yerr=sem, c=colors[r.N], marker="o", ms=3, lw=1.2, capsize=2,
-                        label=r"$\langle R\rangle$, " + r.label())
+            ax.loglog(t, y, c=colors[r.N], marker="o", ms=3, lw=1.2,
+                      label=rf"$\langle {name}\rangle$, " + r.label())
+            ax.fill_between(t, y - 1.96 * sem, y + 1.96 * sem, color=colors[r.N], alpha=0.25,
+                            lw=0)
         else:
-            ax.loglog(t, R, c=colors[r.N], label="$R$, " + r.label())
+            ax.loglog(t, y, c=colors[r.N], label=f"${name}$, " + r.label())
     ax.set(xscale="log", yscale="log", xlabel="$t$",
-           ylabel=r"$\langle R\rangle$  (second moment; front $\approx\sqrt{7}R$)")
+           ylabel=r"$\langle$front$\rangle$ of the $h = 3\epsilon$ region (band: 95%)"
+           if fronts else r"$\langle R\rangle$  (second moment; front $\approx\sqrt{7}R$)")
     b_det, b_sto = EXPONENTS[(1, "deterministic")][0], EXPONENTS[(1, "stochastic")][0]
     for run, b, factor, c in ((det, b_det, 0.8, "C0"), (sto, b_sto, 1.25, "C2")):
         if run is None:
             continue
-        t, R = _positive(run.t, run.R)
+        t, R = _positive(run.t, run.front if fronts else run.R)
         late = t >= min(1e-4, t[-1] / 10)  # from the start of the default fit window
         _guide(ax, t[late], t[late][0], factor * R[late][0], b,
                rf"$\propto t^{{{_frac(b)}}}$", c=c)

@@ -41,7 +41,7 @@ class WallWatch:
 
     def __init__(self, params, error, comm=None):
         self.gap, self.fail, self.error = params["wall_gap"], params["wall_action"] == "fail", error
-        self.quiet = params["quiet"] or (comm is not None and comm.rank != 0)
+        self.quiet = comm is not None and comm.rank != 0  # a warning, not a progress line
         self.said = False
 
     def __call__(self, t, realizations, gaps):

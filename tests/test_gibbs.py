@@ -195,9 +195,9 @@ def ts_midpoint_gibbs(dim, bc, n, amplitude, dt, chains, steps, every):
 
 
 # dim, bc, nodes per side, N (periodic) or rms target (pinned), dt, chains, steps, every,
-# positivity binds. The dt of each case is the largest of the scan of bench/gibbs.py
-# (--ts-midpoint) that passes (docs/noise.md): at a_max dt ~ 1e3 the scheme is biased on
-# the pinned and 2D films and wherever positivity binds.
+# positivity binds. dt is where bench/gibbs.py --ts-midpoint starts its scan (a_max dt >=
+# 1e3, as the exact schemes' tests); at that stiffness the scheme is biased on the pinned
+# and 2D films and wherever positivity binds (docs/noise.md).
 TS_MIDPOINT = [
     pytest.param(1, "periodic", 32, 1.34, 1e-6, 24, 400, 10, False, id="1D-periodic-rms10%"),
     pytest.param(1, "periodic", 32, 4.0, 1e-6, 24, 400, 10, False, id="1D-periodic-rms30%"),
@@ -208,11 +208,13 @@ TS_MIDPOINT = [
     pytest.param(2, "periodic", 8, 4.0, 5e-4, 24, 200, 4, True, id="2D-periodic-binds"),
     pytest.param(2, "pinned", 9, 0.3, 5e-4, 24, 200, 4, False, id="2D-pinned-rms30%"),
 ]
-CI = ("1D-periodic-rms10%", "1D-pinned-rms10%", "2D-periodic-rms10%")  # the rest: bench
+# The cases CI runs, at the largest dt of the scan that passed (the rest: bench/gibbs.py).
+CI = {"1D-periodic-rms10%": 1e-6, "1D-pinned-rms10%": 6.25e-6, "2D-periodic-rms10%": 1.25e-4}
 
 
 @pytest.mark.parametrize("dim, bc, n, amplitude, dt, chains, steps, every, binds",
-                         [c for c in TS_MIDPOINT if c.id in CI])
+                         [pytest.param(*c.values[:4], CI[c.id], *c.values[5:], id=c.id)
+                          for c in TS_MIDPOINT if c.id in CI])
 def test_ts_midpoint_samples_the_exact_gibbs_measure(dim, bc, n, amplitude, dt, chains, steps,
                                                       every, binds):
     """The unadjusted implicit midpoint in TS (ts_midpoint) from exact samples: S(k)

@@ -170,7 +170,8 @@ OPTIONS = (
            check=(lambda v: 0 < v <= 1, "must be in (0, 1]"), role="schedule"),
     Option("wall_gap", "real", 0.1,
            "say so (one line, and the output's wall_contact attribute) when the blister "
-           "region of a realization comes within this distance of the boundary (0: never)",
+           "region of a realization comes within this distance of the boundary (0, or a "
+           "flat film: never)",
            check=_nonnegative(), role="run"),
     Option("wall_action", "choice", "warn",
            "on -blister_wall_gap: warn and go on, or fail (exit status 4: the box is too "

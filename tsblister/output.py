@@ -27,7 +27,7 @@ import h5py
 import numpy as np
 
 from .options import InputError
-from .trackers import DIAGNOSTICS, INTERVENTIONS, wall_message
+from .trackers import DIAGNOSTICS, INTERVENTIONS, wall_message, watched_gap
 
 DESCRIPTIONS = {
     "t": "time of the row",
@@ -91,7 +91,7 @@ class Output:
         replaces PATH. So a restart never reads the output a killed run left (possibly
         half-written), and its output is the uninterrupted run's row for row."""
         self.file, self.restarts = None, restarts
-        self.wall_gap, self.first = params["wall_gap"], params["realization_first"]
+        self.wall_gap, self.first = watched_gap(params), params["realization_first"]
         if not path or not writer:
             return
         target, path = path, (path + ".tmp" if restarts else path)

@@ -40,7 +40,7 @@ class WallWatch:
     instead. Called with the same numbers on every rank, so every rank acts alike."""
 
     def __init__(self, params, error, comm=None):
-        self.gap, self.fail, self.error = params["wall_gap"], params["wall_action"] == "fail", error
+        self.gap, self.fail, self.error = watched_gap(params), params["wall_action"] == "fail", error
         self.quiet = comm is not None and comm.rank != 0  # a warning, not a progress line
         self.said = False
 
@@ -56,6 +56,11 @@ class WallWatch:
         self.said = True
         if not self.quiet:
             print(f"tsblister: warning: {text}", file=sys.stderr, flush=True)
+
+
+def watched_gap(params):
+    """-blister_wall_gap, or 0 (not watched) for a flat film, which has no blister."""
+    return 0.0 if params["ic"] == "flat" else params["wall_gap"]
 
 
 def wall_message(t, realization, gap, limit):

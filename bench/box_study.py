@@ -1,0 +1,103 @@
+"""The box and the contour of the blister diagnostics (docs/reproduction.md, "The blister,
+not the film or the box"): options/n8.opts on [-L, L] at the same dx for each L, and again
+on the first box with other contours (the same paths: the diagnostics do not act on the
+dynamics).
+
+Prints, per box, the smallest wall gap over every row and member and how often the region
+has several pieces; <R>, <front>, <H> and <R_domain> at 1e-4, 1e-3 and 1e-2 for the first
+two boxes with z = difference / its standard error (independent ensembles); and the change
+of R and the front with the contour, realization by realization.
+
+    python bench/box_study.py --boxes 3 4.5 --realizations 40 --contours 2 5 --contour-realizations 16
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+TIMES = (1e-4, 1e-3, 1e-2)
+
+
+def run(out, args, L, *extra):
+    bin_dir = Path(sys.executable).parent
+    nodes = int(round(2 * L / args.dx)) + 1
+    cmd = [str(bin_dir / "mpiexec"), "-n", str(args.ranks), sys.executable, "-m", "tsblister",
+           "-options_file", str(ROOT / "options/n8.opts"), "-blister_L", repr(L),
+           "-da_grid_x", str(nodes), "-blister_quiet", "-blister_output", str(out), *extra]
+    if not out.exists():
+        env = dict(os.environ, PATH=f"{bin_dir}:{os.environ.get('PATH', '')}")
+        subprocess.run(cmd, check=True, env=env, cwd=ROOT)
+    with h5py.File(out, "r") as f:
+        e = f["ensemble"]
+        return f["diagnostics/t"][:], {k: e[k][:] for k in ("R", "front", "H", "R_domain",
+                                                            "wall_gap", "pieces")}
+
+
+def row(t, target):
+    return int(np.argmin(np.abs(np.log(np.maximum(t, 1e-30) / target))))
+
+
+def mean_se(v):
+    return v.mean(), v.std(ddof=1) / np.sqrt(len(v))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--boxes", type=float, nargs="+", default=[3.0, 4.5], help="half-widths L")
+    ap.add_argument("--dx", type=float, default=0.05)
+    ap.add_argument("--realizations", type=int, default=40)
+    ap.add_argument("--contours", type=float, nargs="*", default=[2.0, 5.0])
+    ap.add_argument("--contour-realizations", type=int, default=16)
+    ap.add_argument("--ranks", type=int, default=2)
+    ap.add_argument("--out", default="out/box_study", help="outputs (kept: a rerun reads them)")
+    args = ap.parse_args()
+    out = ROOT / args.out
+    os.makedirs(out, exist_ok=True)
+    boxes = {}
+    print("| box | realizations | smallest wall gap | rows with pieces > 1 (t >= 1e-4) |")
+    print("|---|---|---|---|")
+    for L in args.boxes:
+        t, d = run(out / f"L{L:g}.h5", args, L, "-blister_realizations", str(args.realizations))
+        boxes[L] = d
+        print(f"| [-{L:g}, {L:g}] | {len(d['R'])} | {d['wall_gap'].min():.3f} | "
+              f"{np.mean(d['pieces'][:, t >= 1e-4] > 1):.3f} |")
+    if len(args.boxes) > 1:
+        a, b = (boxes[L] for L in args.boxes[:2])
+        print(f"\n| t | quantity | L = {args.boxes[0]:g} | L = {args.boxes[1]:g} | z |")
+        print("|---|---|---|---|---|")
+        for target in TIMES:
+            i = row(t, target)
+            for k in ("R", "front", "H", "R_domain"):
+                (ma, sa), (mb, sb) = mean_se(a[k][:, i]), mean_se(b[k][:, i])
+                print(f"| {t[i]:.3g} | <{k}> | {ma:.4f} ± {sa:.4f} | {mb:.4f} ± {sb:.4f} | "
+                      f"{(mb - ma) / np.hypot(sa, sb):+.2f} |")
+    if args.contours:
+        L, m = args.boxes[0], args.contour_realizations
+        base = {k: v[:m] for k, v in boxes[L].items()}
+        print(f"\nThe contour on [-{L:g}, {L:g}], the first {m} realizations (the same paths); "
+              "change against contour 3, realization by realization, mean ± SE:\n")
+        print("| t | contour | R | front | rows with pieces > 1 |")
+        print("|---|---|---|---|---|")
+        for c in args.contours:
+            _, d = run(out / f"L{L:g}_c{c:g}.h5", args, L, "-blister_realizations", str(m),
+                       "-blister_contour", repr(c))
+            if not np.array_equal(d["H"], base["H"]):
+                raise SystemExit("the contour runs are not on the same paths (H differs)")
+            for target in TIMES:
+                i = row(t, target)
+                cells = []
+                for k in ("R", "front"):
+                    mr, sr = mean_se(d[k][:, i] / base[k][:, i] - 1)
+                    cells.append(f"{100 * mr:+.1f} ± {100 * sr:.1f}%")
+                print(f"| {t[i]:.3g} | {c:g} | {cells[0]} | {cells[1]} | "
+                      f"{np.mean(d['pieces'][:, i] > 1):.2f} |")
+
+
+if __name__ == "__main__":
+    main()

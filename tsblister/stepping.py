@@ -7,8 +7,9 @@ Defaults are set here and everything can be overridden from an options file
   and p entries get atol = rtol = 0, which PETSc's weighted norm skips (their scale is many
   orders above h, and they follow from h anyway).
 - N > 0: Crank-Nicolson (TSTHETA, theta 0.5) with the fixed step -blister_dt; BDF and
-  adaptive steps are refused with a message. Theta steps use the end-point form.
-  (Deterministic theta runs keep PETSc's midpoint form.)
+  adaptive steps are refused with a message. Theta steps use the end-point form, but for
+  -blister_noise_scheme ts_midpoint, which is the midpoint form (its noise is evaluated at
+  the stage). (Deterministic theta runs keep PETSc's midpoint form.)
 - Newton with the plain full step (`-snes_linesearch_type basic`): the default
   backtracking line search stalls on rows of very different scales. For the same reason
   the convergence test (`NewtonTest`) replaces PETSc's step test |dU| < stol |U|, which

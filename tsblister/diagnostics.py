@@ -7,7 +7,7 @@ batched stepper hands it its batch, a TS run gathers its one member to rank 0 fi
 The blister region (physics notes: the domain moment of (h - eps)_+ counts the rough
 precursor film, weighted by x^2, and so measures the box):
 
-- the pieces are the connected sets of nodes with h > c eps (c = -blister_blister_c;
+- the pieces are the connected sets of nodes with h > c eps (c = -blister_contour;
   neighbours along the axes, 4-connected in 2D; across the wrap on periodic grids);
 - the region is the piece that holds the maximum of h, together with every other piece
   whose excess volume int (h - eps)_+ is at least f = -blister_fragment_fraction of that
@@ -58,10 +58,9 @@ class Diagnostics:
         # coordinates per numpy axis, and the distance of each node to the nearest wall
         self.axes = [-L + dx * np.arange(n)
                      for n, dx in zip(reversed(self.sizes), reversed(self.spacing))]
-        mesh = np.meshgrid(*self.axes, indexing="ij")
-        self.mesh = mesh
+        self.mesh = np.meshgrid(*self.axes, indexing="ij")
         self.to_wall = (np.full(shape, np.inf) if periodic else
-                        np.min([L - np.abs(c) for c in mesh], axis=0))
+                        np.min([L - np.abs(c) for c in self.mesh], axis=0))
         structure = np.zeros((3,) * (self.dim + 1), bool)  # no links between members
         centre = (1,) * (self.dim + 1)
         structure[centre] = True
@@ -105,28 +104,21 @@ class Diagnostics:
                 return root[labels]
             root = new
 
-    def region(self, h, excess=None):
-        """Boolean mask of the blister region of each member, and its number of pieces."""
+    def region(self, h, excess, top):
+        """Boolean mask of the blister region of each member, and its number of pieces;
+        `excess` is (h - eps)_+ times the weights, `top` the flat index of each maximum."""
         members = h.shape[0]
         labels = self.pieces(h)
-        count = int(labels.max()) if labels.size else 0
-        if excess is None:
-            excess = np.maximum(h - self.eps, 0.0) * self.weights
-        volume = np.bincount(labels.ravel(), weights=excess.ravel(), minlength=count + 1)
-        flat = h.reshape(members, self.nodes)
-        peak = labels.reshape(members, self.nodes)[np.arange(members), flat.argmax(axis=1)]
-        nodes = np.bincount(labels.ravel(), minlength=count + 1)
+        flat = labels.reshape(members, self.nodes)
+        count = int(flat.max())
+        volume = np.bincount(flat.ravel(), weights=excess.ravel(), minlength=count + 1)
+        peak = flat[np.arange(members), top]  # the piece of each maximum (0: none)
         owner = np.zeros(count + 1, dtype=int)  # the member of each piece
-        index = np.broadcast_to(np.arange(members).reshape((-1,) + (1,) * self.dim), h.shape)
-        owner[1:] = (np.bincount(labels.ravel(), weights=index.ravel(), minlength=count + 1)
-                     [1:] / np.maximum(nodes[1:], 1)).round().astype(int)
-        main = volume[peak][owner]  # volume of the owner's peak piece
-        keep = (volume >= self.fraction * main) & (peak[owner] > 0)
+        owner[flat] = np.arange(members)[:, None]
+        keep = volume >= self.fraction * volume[peak][owner]
         keep[peak] = True
         keep[0] = False
-        mask = keep[labels]
-        kept = np.bincount(owner[keep], minlength=members)
-        return mask, kept
+        return keep[labels], np.bincount(owner[keep], minlength=members)
 
     # ----- the diagnostics -----
     def __call__(self, h):
@@ -138,7 +130,8 @@ class Diagnostics:
             return {name: np.zeros((0, 2) if name == "X" and d == 2 else 0) for name in NAMES}
         w, eps = self.weights, self.eps
         b = np.maximum(h - eps, 0.0) * w
-        mask, pieces = self.region(h, b)
+        top = h.reshape(members, self.nodes).argmax(axis=1)
+        mask, pieces = self.region(h, b, top)
         out = {"mass": np.sum(h * w, axis=space), "H": h.max(axis=space), "pieces": pieces}
         # whole domain, in box coordinates (the former R)
         vol = b.sum(axis=space)
@@ -147,11 +140,11 @@ class Diagnostics:
                      for x in self.mesh)
         out["R_domain"] = np.sqrt(np.maximum(r2, 0.0))
         # the region, in coordinates relative to the maximum
-        peak = np.unravel_index(h.reshape(members, self.nodes).argmax(axis=1), h.shape[1:])
+        peak = np.unravel_index(top, h.shape[1:])
         br = np.where(mask, b, 0.0)
         vol = br.sum(axis=space)
         centre, r2 = [], 0.0
-        for k, (coord, dx) in enumerate(zip(self.axes, reversed(self.spacing))):
+        for k, coord in enumerate(self.axes):
             x0 = coord[peak[k]].reshape((-1,) + (1,) * d)
             shape = [1] * (d + 1)
             shape[k + 1] = -1

@@ -13,26 +13,19 @@ of R and the front with the contour, realization by realization.
 
 import argparse
 import os
-import subprocess
-import sys
-from pathlib import Path
 
 import h5py
 import numpy as np
+from launch import ROOT, tsblister
 
-ROOT = Path(__file__).resolve().parents[1]
 TIMES = (1e-4, 1e-3, 1e-2)
 
 
 def run(out, args, L, *extra):
-    bin_dir = Path(sys.executable).parent
-    nodes = int(round(2 * L / args.dx)) + 1
-    cmd = [str(bin_dir / "mpiexec"), "-n", str(args.ranks), sys.executable, "-m", "tsblister",
-           "-options_file", str(ROOT / "options/n8.opts"), "-blister_L", repr(L),
-           "-da_grid_x", str(nodes), "-blister_quiet", "-blister_output", str(out), *extra]
     if not out.exists():
-        env = dict(os.environ, PATH=f"{bin_dir}:{os.environ.get('PATH', '')}")
-        subprocess.run(cmd, check=True, env=env, cwd=ROOT)
+        tsblister(args.ranks, "-options_file", ROOT / "options/n8.opts", "-blister_L", repr(L),
+                  "-da_grid_x", int(round(2 * L / args.dx)) + 1, "-blister_quiet",
+                  "-blister_output", out, *extra)
     with h5py.File(out, "r") as f:
         e = f["ensemble"]
         return f["diagnostics/t"][:], {k: e[k][:] for k in ("R", "front", "H", "R_domain",

@@ -7,29 +7,18 @@
 
 import argparse
 import os
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import h5py
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
+from launch import ROOT, tsblister
 
 
 def run(out, args, *extra):
-    bin_dir = Path(sys.executable).parent
-    cmd = [str(bin_dir / "mpiexec"), "-n", str(args.ranks), sys.executable, "-m", "tsblister",
-           "-options_file", str(ROOT / args.options), "-blister_realizations",
-           str(args.realizations), "-blister_t_end", repr(args.t_end), "-blister_quiet",
-           "-blister_output", str(out), *extra]
     if out.exists():  # kept from an earlier run: read, not rerun
         return float("nan")
-    started = time.perf_counter()
-    env = dict(os.environ, PATH=f"{bin_dir}:{os.environ.get('PATH', '')}")
-    subprocess.run(cmd, check=True, env=env, cwd=ROOT)
-    return time.perf_counter() - started
+    return tsblister(args.ranks, "-options_file", ROOT / args.options, "-blister_realizations",
+                     args.realizations, "-blister_t_end", repr(args.t_end), "-blister_quiet",
+                     "-blister_output", out, *extra)
 
 
 def main():

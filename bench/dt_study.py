@@ -11,9 +11,7 @@ acceptance and the wall time of each run.
 
 import argparse
 import os
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import h5py
@@ -21,21 +19,16 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from launch import tsblister  # noqa: E402
 from tsblister.theory import ensemble_exponent  # noqa: E402
 
 
 def run(dt, base, args, out):
-    bin_dir = Path(sys.executable).parent
-    cmd = [str(bin_dir / "mpiexec"), "-n", str(args.ranks), sys.executable, "-m", "tsblister",
-           "-options_file", str(ROOT / args.options), "-blister_dt", repr(dt),
-           "-blister_noise_dt", repr(base), "-blister_t_end", repr(args.t_end),
-           "-blister_realizations", str(args.realizations), "-blister_nsave", "21",
-           "-blister_t_save_first", "1e-5", "-blister_snapshot_every", "0", "-blister_quiet",
-           "-blister_output", str(out)] + args.extra
-    started = time.perf_counter()
-    env = dict(os.environ, PATH=f"{bin_dir}:{os.environ.get('PATH', '')}")
-    subprocess.run(cmd, check=True, env=env, cwd=ROOT)
-    wall = time.perf_counter() - started
+    wall = tsblister(args.ranks, "-options_file", ROOT / args.options, "-blister_dt", repr(dt),
+                     "-blister_noise_dt", repr(base), "-blister_t_end", repr(args.t_end),
+                     "-blister_realizations", args.realizations, "-blister_nsave", 21,
+                     "-blister_t_save_first", "1e-5", "-blister_snapshot_every", 0,
+                     "-blister_quiet", "-blister_output", out, *args.extra)
     with h5py.File(out, "r") as f:
         e = f["ensemble"]
         steps = round(args.t_end / dt)

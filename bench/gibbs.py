@@ -23,7 +23,6 @@ sys.path.insert(0, str(ROOT / "tests"))
 import petsc4py  # noqa: E402
 
 petsc4py.init([sys.argv[0]])
-from petsc4py import PETSc  # noqa: E402
 
 from test_gibbs import (CASES, TS_MIDPOINT, gaussian_rms, simulate, simulate_ts,  # noqa: E402
                         ts_midpoint_gibbs)

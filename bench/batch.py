@@ -1,12 +1,13 @@
 """Cost of the batched Metropolis ensembles: microseconds per realization-step.
 
 For each case, batch size B and rank count, runs `python -m tsblister` with M members
-(-blister_batch B) for S and for 2S steps and prints the wall time of the whole process
-(start-up included) over (M x 2S), the marginal cost (wall(2S) - wall(S))/(M x S), which
-leaves out start-up, and the acceptance. The TS scheme (-blister_noise_scheme implicit, one
-member after another) is measured alongside.
+(-blister_batch B) for S and for 2S steps, --repeat times in turn, and prints the median
+wall time of the whole process (start-up included) over (M x 2S), the median marginal cost
+(wall(2S) - wall(S))/(M x S) over the pairs, which leaves out start-up, and the acceptance.
+The TS scheme (-blister_noise_scheme implicit, one member after another) is measured
+alongside.
 
-    python bench/batch.py            # about 10 minutes here
+    python bench/batch.py            # about 15 minutes here
     python bench/batch.py --quick
 """
 
@@ -18,6 +19,7 @@ import time
 from pathlib import Path
 
 import h5py
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -25,7 +27,7 @@ BIN = Path(sys.executable).parent
 CASES = {  # name: (options, batched schemes)
     "1D 41 nodes (options/n8.opts)": (["-options_file", "options/n8.opts"],
                                       ("midpoint", "metropolis")),
-    "1D 201 nodes": (["-options_file", "options/n8.opts", "-da_grid_x", "201"],
+    "1D 161 nodes": (["-options_file", "options/n8.opts", "-da_grid_x", "161"],
                      ("midpoint", "metropolis")),
     "2D 41^2, N = 1": (["-options_file", "options/n0_2d.opts", "-da_grid_x", "41",
                         "-da_grid_y", "41", "-blister_N", "1", "-blister_dt", "1e-8",
@@ -63,6 +65,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps, one case")
     ap.add_argument("--case", help="only the cases whose name starts with this")
+    ap.add_argument("--repeat", type=int, default=3, help="pairs of runs per row (median)")
     args = ap.parse_args()
     os.makedirs(ROOT / "out", exist_ok=True)
     out = ROOT / "out" / "bench_batch.h5"
@@ -74,7 +77,7 @@ def main():
         if (args.quick and name != "1D 41 nodes (options/n8.opts)") or \
                 (args.case and not name.startswith(args.case)):
             continue
-        steps = 10 if args.quick else (40 if two_d else (100 if "201" in name else 500))
+        steps = 10 if args.quick else (40 if two_d else (100 if "161" in name else 500))
         members = 20 if two_d else 40
         runs = [(scheme, members, b, r) for scheme in schemes
                 for b in (1, 8, 20 if two_d else 40) for r in (1, 2)]
@@ -85,9 +88,13 @@ def main():
                 extra += ["-blister_dt", STEP[scheme]]
             if scheme == "implicit":  # one increment per step
                 extra += ["-blister_noise_dt", last(extra, "-blister_dt")]
-            short, _, _ = measure(extra, m, steps, ranks, out)
-            wall, per, acc = measure(extra, m, 2 * steps, ranks, out)
-            marginal = 1e6 * (wall - short) / (m * steps)
+            pairs = [(measure(extra, m, steps, ranks, out)[0], measure(extra, m, 2 * steps,
+                                                                      ranks, out))
+                     for _ in range(1 if args.quick else args.repeat)]
+            wall = float(np.median([long[0] for _, long in pairs]))
+            per, acc = 1e6 * wall / (m * 2 * steps), pairs[0][1][2]
+            marginal = float(np.median([1e6 * (long[0] - short) / (m * steps)
+                                        for short, long in pairs]))
             acc_text = f"{acc:.3f}" if scheme != "implicit" else "(no test)"
             batch = b if scheme != "implicit" else 1
             print(f"| {name} | {scheme}, dt {last(extra, '-blister_dt')} | {m} | {batch} | "

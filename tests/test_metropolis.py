@@ -164,9 +164,10 @@ def test_midpoint_acceptance_is_the_dense_one(vdw, spring, ito):
     assert np.abs(want).max() > 1e-2 and np.abs(y - h).max() > 1e-2
 
 
-def test_midpoint_rejects_a_move_the_reverse_solve_does_not_return(monkeypatch):
-    """The exactness check is wired in: with a reverse solve that lands elsewhere, every
-    move is rejected, and with the real one the same moves are accepted."""
+def test_midpoint_rejects_a_move_the_reverse_solve_does_not_return():
+    """The exactness check is wired in: the moves are accepted only because the reverse
+    solve from y returns to -w (it starts from 0, so a skipped solve would reject them), and
+    with a return tolerance that nothing meets every move is rejected."""
     lattice = Lattice((13,), (2.0 / 12,), periodic=False)
     params = dict(N=2.0, ito_correction=True, mobility="entropy", vdw=0.0, spring=0.0,
                   spring_length=0.5, seed=4)
@@ -175,15 +176,7 @@ def test_midpoint_rejects_a_move_the_reverse_solve_does_not_return(monkeypatch):
     xi, _, u = scheme.inputs(np.arange(6), 0, 0, 0)
     _, _, accepted, _ = scheme.step(h, scheme.linearization(h), xi, None, u)
     assert accepted.sum() >= 5
-    solve = scheme.solve
-    calls = []
-
-    def elsewhere(base, target, w):
-        calls.append(1)
-        found, ok = solve(base, target, w)
-        return (found if len(calls) % 2 else 1.001 * found), ok  # the second: the reverse
-
-    monkeypatch.setattr(scheme, "solve", elsewhere)
+    scheme.RETURN_TOL = -1.0
     _, _, accepted, positive = scheme.step(h, scheme.linearization(h), xi, None, u)
     assert positive.all() and not accepted.any()
 

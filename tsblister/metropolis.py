@@ -47,7 +47,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import lapack
 
-from .jacobian import adhesion_derivative, mobility_derivatives, skew_derivatives
+from . import midpoint1d
+from .jacobian import mobility_derivatives
 from .model import adhesion_pressure
 from .noise import auxiliary_normals, face_normals, uniforms
 from .options import InputError
@@ -363,45 +364,6 @@ class Metropolis:
                                  self.Y.shape[0])
 
 
-class BandedLU:
-    """LU factors (LAPACK dgbtrf/dgbtrs) of a batch of square banded matrices with one
-    sparsity pattern, members stacked along the band.
-
-    The members do not touch: a column's pivot is searched among rows of its own member
-    (the others hold exact zeros there), so each member's factors do not depend on the
-    batch. `index(i, j)` is where entry (i, j) of a member sits in its (n, ldab) block.
-    """
-
-    def __init__(self, pattern):
-        i, j = sp.coo_matrix(pattern).nonzero()
-        self.n = pattern.shape[0]
-        self.kl, self.ku = int(max(0, np.max(i - j))), int(max(0, np.max(j - i)))
-        self.ld = 2 * self.kl + self.ku + 1
-
-    def index(self, i, j):
-        return j * self.ld + self.kl + self.ku + i - j
-
-    def factor(self, entries):
-        """(factors, log |det| per member) of the matrices with band entries (members,
-        n ldab); -inf where a member is singular."""
-        ab = np.ascontiguousarray(entries).reshape(-1, self.n, self.ld)
-        band = ab.reshape(-1, self.ld).T
-        lu, piv, info = lapack.dgbtrf(band, self.kl, self.ku, overwrite_ab=1)
-        if info < 0:
-            raise ValueError(f"dgbtrf: argument {-info}")
-        if not np.shares_memory(lu, ab):
-            band[...] = lu
-        with np.errstate(divide="ignore"):
-            logdet = np.sum(np.log(np.abs(ab[:, :, self.kl + self.ku])), axis=-1)
-        return (ab, piv), logdet
-
-    def solve(self, factors, b):
-        """x with A x = b for each member."""
-        ab, piv = factors
-        x, info = lapack.dgbtrs(ab.reshape(-1, self.ld).T, self.kl, self.ku, b.ravel(), piv)
-        return x.reshape(b.shape)
-
-
 class Midpoint(Metropolis):
     """The Metropolis step with the implicit-midpoint proposal (-blister_noise_scheme
     midpoint), on grids where G^T is one to one (1D, pinned).
@@ -416,7 +378,7 @@ class Midpoint(Metropolis):
     form) and D = m(hb)/dV: an implicit midpoint step. xi_h(w) is explicit, and the move
     has the density q_h(w) = phi(xi_h(w)) |det d xi_h/dw| (G^T one to one: that of y). The
     reverse move from y is -w, with the same hb. Newton's method (a banded Jacobian of
-    bandwidth 3 in 1D, analytic, LAPACK's dgbtrf) finds w; the move is accepted only if
+    bandwidth 3 in 1D, analytic, banded LU; compiled in midpoint1d) finds w; the move is accepted only if
     Newton from y for the reverse noise returns to h, so the proposal is one to one on the
     moves it makes and the step stays exact whatever the map xi_h does at high stiffness.
     For a quadratic E, the energy and the drift cancel in the acceptance, and Crank-Nicolson
@@ -428,130 +390,47 @@ class Midpoint(Metropolis):
     RETURN_TOL = 1e-8  # the reverse solve must return -w to this fraction of max |w|
 
     def __init__(self, lattice, params, h_fixed, dt):
-        if lattice.R is not None:
+        if lattice.R is not None or lattice.dim != 1:
             raise InputError("-blister_noise_scheme midpoint: needs a grid where every face "
                              "move moves mass (1D, -blister_bc pinned); use metropolis")
         super().__init__(lattice, params, h_fixed, dt)
-        self.s_a, self.s_b = skew_derivatives(params["mobility"])
-        self.vdw = params["vdw"]
-        lat = self.lat
-        F = lat.G.shape[0]
-        K = (self.YT @ self.Y).tocoo()  # G L G^T, L the Hessian of the quadratic E
-        G = lat.G.tocoo()
-        self.G_face, self.G_node = G.row, G.col
-        nodes = sp.csr_matrix((np.ones(F), (np.arange(F), lat.lo_free)), shape=(F, lat.n))
-        P_lo = (nodes @ lat.GT).tocoo()
-        P_hi = (sp.csr_matrix((np.ones(F), (np.arange(F), lat.hi_free)), shape=(F, lat.n))
-                @ lat.GT).tocoo()
-        self.band = BandedLU(K + sp.eye(F) + P_lo + P_hi + lat.G @ lat.GT)
-        # The Jacobian's band entries are jacobian_map @ (u, lo, hi, k[, c]) (see jacobian):
-        # diag(u) + (diag(lo) P_lo + diag(hi) P_hi + diag(k) K)/2, and with van der Waals
-        # diag(k) G diag(v) G^T/2 through each entry e = (f, i) of G, coefficient k_f v_i:
-        # entry (f, g) takes G[f, i] G[g, i] c_e/2.
-        terms = [(sp.eye(F).tocoo(), np.arange(F), 1.0)]
-        terms += [(M, offset + M.row, 0.5) for offset, M in ((F, P_lo), (2 * F, P_hi), (3 * F, K))]
-        if self.vdw:
-            B = (sp.diags(G.data) @ sp.csr_matrix((np.ones(G.nnz), (np.arange(G.nnz), G.col)),
-                                                  shape=(G.nnz, lat.n)) @ lat.GT).tocoo()
-            terms.append((sp.coo_matrix((B.data, (G.row[B.row], B.col)), shape=(F, F)),
-                          4 * F + B.row, 0.5))
-        rows = np.concatenate([self.band.index(M.row, M.col) for M, _, _ in terms])
-        cols = np.concatenate([c for _, c, _ in terms])
-        vals = np.concatenate([scale * M.data for M, _, scale in terms])
-        self.jacobian_map = sp.csr_matrix((vals, (rows, cols)), shape=(
-            F * self.band.ld, 4 * F + (G.nnz if self.vdw else 0)))
+        self.model = midpoint1d.Model(lattice, params, h_fixed, dt)
 
     def _factorizations(self):
-        """None: the midpoint proposal factors its own banded Jacobian (BandedLU)."""
+        """None: the midpoint proposal factors its own banded Jacobian (midpoint1d)."""
 
-    def noise_of(self, base, w):
-        """xi_base(w), the noise that makes w the move from `base` (hb > 0), and what the
-        Jacobian needs."""
-        lat, dt, kT = self.lat, self.dt, self.kT
-        hb = base + 0.5 * _mul(lat.GT, w)
-        if not np.all(hb > 0.0):
-            raise FloatingPointError("midpoint at h <= 0")
-        a, b = hb[:, lat.lo_free], hb[:, lat.hi_free]
-        m_a, m_b = self.m_a(a, b), self.m_b(a, b)  # for the Ito term and the Jacobian
-        D = self.m(a, b) / lat.dV
-        g = _mul(lat.G, self.energy_gradient(hb))
-        r = w + dt * D * g
-        if self.ito:
-            r = r - 0.5 * dt * kT * (m_b - m_a) / (lat.dx * lat.dV)
-        u = 1.0 / np.sqrt(2.0 * kT * dt * D)
-        return u * r, (hb, a, b, m_a, m_b, D, g, r, u)
-
-    def jacobian(self, parts):
-        """Band entries of d xi/dw = diag(u) + (d xi/dhb) G^T/2."""
-        hb, a, b, m_a, m_b, D, g, r, u = parts
-        lat, dt = self.lat, self.dt
-        c = u * (dt * g - 0.5 * r / D) / lat.dV
-        lo, hi = c * m_a, c * m_b
-        if self.ito:
-            s = 0.5 * dt * self.kT * u / (lat.dx * lat.dV)
-            lo, hi = lo + s * self.s_a(a, b), hi + s * self.s_b(a, b)
-        k = u * dt * D
-        coefficients = [u, lo, hi, k]
-        if self.vdw:
-            v = lat.dV * adhesion_derivative(hb, self.vdw, 0.0)
-            coefficients.append(k[:, self.G_face] * v[:, self.G_node])
-        return _mul(self.jacobian_map, np.hstack(coefficients))
+    def _constants(self):
+        m = self.model
+        return m.fixed, m.scalars, m.flags, m.band, self.NEWTON_STEPS, self.NEWTON_TOL
 
     def solve(self, base, target, w):
-        """The move w with xi_base(w) = target, by Newton from w: (w, solved mask). A
-        Newton step that would take a node of hb below a tenth of its value is shortened to
-        stop there (the fraction-to-the-boundary rule), so hb stays > 0."""
-        w = w.copy()
-        active, solved = np.arange(base.shape[0]), np.zeros(base.shape[0], bool)
-        for _ in range(self.NEWTON_STEPS):
-            x, parts = self.noise_of(base[active], w[active])
-            with np.errstate(invalid="ignore"):
-                done = np.abs(x - target[active]).max(axis=-1) <= self.NEWTON_TOL
-            solved[active[done]] = True
-            active, x, parts = active[~done], x[~done], [p[~done] for p in parts]
-            if not active.size:
-                break
-            factors, logdet = self.band.factor(self.jacobian(parts))
-            with np.errstate(invalid="ignore", divide="ignore"):
-                step = self.band.solve(factors, x - target[active])
-                fall = 0.5 * _mul(self.lat.GT, step)  # hb falls by this
-                room = np.min(np.where(fall > 0, 0.9 * parts[0] / fall, np.inf), axis=-1)
-            w[active] -= np.minimum(room, 1.0)[:, None] * step
-            active = active[np.isfinite(logdet) & np.all(np.isfinite(step), axis=-1)]
-            if not active.size:
-                break
+        """The move w with xi_base(w) = target, by Newton from w: (w, solved mask)."""
+        w = np.array(w, dtype=float)
+        solved = np.zeros(base.shape[0], bool)
+        midpoint1d.solve(np.ascontiguousarray(base), np.ascontiguousarray(target), w,
+                         *self._constants(), solved)
         return w, solved
-
-    def linearization(self, h):
-        return {"E": self.energy(h)}
 
     def log_acceptance(self, h, E_h, w):
         """log of the acceptance ratio of the moves w from h (energies E_h), -inf where the
         reverse solve does not return; also E(y)."""
-        y = h + _mul(self.lat.GT, w)
-        x_f, parts = self.noise_of(h, w)
-        _, logdet_f = self.band.factor(self.jacobian(parts))
-        x_r, parts = self.noise_of(y, -w)
-        _, logdet_r = self.band.factor(self.jacobian(parts))
-        back, returned = self.solve(y, x_r, np.zeros_like(x_r))
-        returned &= np.abs(back + w).max(axis=-1) <= self.RETURN_TOL * np.abs(w).max(axis=-1)
-        E_y = self.energy(y)
-        with np.errstate(over="ignore", invalid="ignore"):
-            log_alpha = (-(E_y - E_h) / self.kT + 0.5 * np.sum(x_f ** 2 - x_r ** 2, axis=-1)
-                         + logdet_r - logdet_f)
-        return np.where(returned & np.isfinite(logdet_f), log_alpha, -np.inf), E_y
+        out, E_y = np.empty(h.shape[0]), np.zeros(h.shape[0])
+        midpoint1d.log_ratios(np.ascontiguousarray(h), np.asarray(E_h, dtype=float),
+                              np.ascontiguousarray(w), *self._constants(), self.RETURN_TOL,
+                              out, E_y)
+        return out, E_y
+
+    def linearization(self, h):
+        return {"E": self.energy(h)}
 
     def step(self, h, lin, xi, zeta, uniform):
-        w, solved = self.solve(h, xi, np.zeros_like(xi))
-        y = h + _mul(self.lat.GT, w)
-        positive = solved & np.all(y > 0.0, axis=-1)
-        log_alpha, E = np.full(h.shape[0], -np.inf), lin["E"].copy()
-        k = np.flatnonzero(positive)
-        if k.size:
-            log_alpha[k], E[k] = self.log_acceptance(h[k], lin["E"][k], w[k])
-        accept = positive & (np.log(uniform) < log_alpha)
-        return (np.where(accept[:, None], y, h), {"E": np.where(accept, E, lin["E"])}, accept,
-                positive)
+        h, E = np.array(h, dtype=float), lin["E"].copy()
+        accepted, positive = np.zeros(h.shape[0], bool), np.zeros(h.shape[0], bool)
+        with np.errstate(divide="ignore"):
+            log_u = np.log(uniform)
+        midpoint1d.steps(h, E, np.ascontiguousarray(xi), log_u, *self._constants(),
+                         self.RETURN_TOL, accepted, positive)
+        return h, {"E": E}, accepted, positive
 
     def auxiliary(self, realizations, interval, level, position):
         """None: the midpoint proposal has no auxiliary noise."""

@@ -21,44 +21,78 @@ conserves mass exactly; each scaled face is counted.
 """
 
 import numpy as np
+from numba import njit
 
 from .grid import H
 from .model import _pair, divergence
 from .options import InputError
 
-_M0, _M1 = np.uint64(0xD2511F53), np.uint64(0xCD9E8D57)
-_W0, _W1 = 0x9E3779B9, 0xBB67AE85
 _MASK = np.uint64(0xFFFFFFFF)
 
 
 def philox4x32(counter, key, rounds=10):
     """Philox4x32 on arrays: counter is 4 uint32 arrays, key 2 ints; returns 4 uint32 arrays."""
-    c0, c1, c2, c3 = (np.asarray(c, dtype=np.uint64) for c in counter)
-    k0, k1 = int(key[0]) & 0xFFFFFFFF, int(key[1]) & 0xFFFFFFFF
-    for _ in range(rounds):
-        p0, p1 = _M0 * c0, _M1 * c2
-        c0, c1, c2, c3 = ((p1 >> np.uint64(32)) ^ c1 ^ np.uint64(k0), p1 & _MASK,
-                          (p0 >> np.uint64(32)) ^ c3 ^ np.uint64(k1), p0 & _MASK)
-        k0, k1 = (k0 + _W0) & 0xFFFFFFFF, (k1 + _W1) & 0xFFFFFFFF
-    return tuple(c.astype(np.uint32) for c in (c0, c1, c2, c3))
+    words = [np.ascontiguousarray(c, dtype=np.uint64).ravel()
+             for c in np.broadcast_arrays(*(np.asarray(c, dtype=np.uint64) for c in counter))]
+    out = np.empty((4, words[0].size), dtype=np.uint32)
+    _philox(words[0], words[1], words[2], words[3], np.arange(words[0].size),
+            np.uint64(int(key[0]) & 0xFFFFFFFF), np.uint64(int(key[1]) & 0xFFFFFFFF), rounds, out)
+    return tuple(out.reshape((4,) + np.broadcast_shapes(*(np.shape(c) for c in counter))))
+
+
+@njit(cache=True)
+def _philox(c0, c1, c2, c3, pick, k0, k1, rounds, out):
+    """The Philox rounds (integer arithmetic: exact) of counter k = (c0, c1, c2, c3)[pick]
+    for each k: pick[k] indexes each word array modulo its length; key words k0, k1."""
+    m0, m1 = np.uint64(0xD2511F53), np.uint64(0xCD9E8D57)
+    w0, w1, mask = np.uint64(0x9E3779B9), np.uint64(0xBB67AE85), np.uint64(0xFFFFFFFF)
+    for k in range(out.shape[1]):
+        j = pick[k]
+        x0, x1 = c0[j % c0.size], c1[j % c1.size]
+        x2, x3 = c2[j % c2.size], c3[j % c3.size]
+        a, b = k0, k1
+        for _ in range(rounds):
+            p0, p1 = m0 * x0, m1 * x2
+            x0, x1, x2, x3 = ((p1 >> np.uint64(32)) ^ x1 ^ a, p1 & mask,
+                              (p0 >> np.uint64(32)) ^ x3 ^ b, p0 & mask)
+            a, b = (a + w0) & mask, (b + w1) & mask
+        out[0, k], out[1, k], out[2, k], out[3, k] = x0, x1, x2, x3
+
+
+@njit(cache=True)
+def _counters(index, realization, step, key, out):
+    """The Philox words of counters (index, step, realization) for every realization (rows)
+    and index (columns) into out (4, rows, columns); step and key as two 32-bit words."""
+    low, high = np.array([step[0]]), np.array([step[1]])
+    pick = np.arange(index.size)
+    for r in range(realization.size):
+        _philox(index, low, high, realization[r:r + 1], pick, key[0], key[1], 10, out[:, r])
 
 
 def _philox_words(seed, realization, step, index):
-    """The four Philox words of counter (index, step, realization), broadcast together."""
+    """The four Philox words of counter (index, step, realization), broadcast together:
+    realization and index are scalars or 1D, or a column (realizations, 1) and a row."""
     index = np.asarray(index, dtype=np.uint64)
     realization = np.asarray(realization, dtype=np.uint64)
-    zeros = np.zeros(np.broadcast_shapes(index.shape, realization.shape), dtype=np.uint64)
-    counter = ((index & _MASK) + zeros, zeros + np.uint64(step & 0xFFFFFFFF),
-               zeros + np.uint64((step >> 32) & 0xFFFFFFFF), realization + zeros)
-    return philox4x32(counter, (seed & 0xFFFFFFFF, (seed >> 32) & 0xFFFFFFFF))
+    shape = np.broadcast_shapes(index.shape, realization.shape)
+    if realization.size != 1 and index.size != 1 and realization.shape[-1] != 1:
+        raise ValueError("philox words: realizations along the rows, indices along the columns")
+    out = np.empty((4, realization.size, index.size), dtype=np.uint32)
+    words = np.array([step & 0xFFFFFFFF, (step >> 32) & 0xFFFFFFFF, seed & 0xFFFFFFFF,
+                      (seed >> 32) & 0xFFFFFFFF], dtype=np.uint64)
+    _counters(index.ravel() & _MASK, realization.ravel(), words[:2], words[2:], out)
+    return out.reshape((4,) + shape)
 
 
-def standard_normals(seed, realization, step, index):
-    """Two independent N(0, 1) arrays for each node index (Box-Muller on Philox output)."""
+def standard_normals(seed, realization, step, index, pair=True):
+    """Two independent N(0, 1) arrays for each node index (Box-Muller on Philox output);
+    the first only, unless pair."""
     r = _philox_words(seed, realization, step, index)
     u1 = (r[0].astype(np.float64) + 0.5) / 2.0 ** 32
     u2 = (r[1].astype(np.float64) + 0.5) / 2.0 ** 32
     radius = np.sqrt(-2.0 * np.log(u1))
+    if not pair:
+        return radius * np.cos(2 * np.pi * u2)
     return radius * np.cos(2 * np.pi * u2), radius * np.sin(2 * np.pi * u2)
 
 
@@ -86,7 +120,10 @@ def face_normals(seed, realizations, interval, level, position, lower, component
     who = (seed, members.tobytes(), lower.tobytes(), interval)
 
     def draw(lev, pos):
-        z = standard_normals(seed, members, stream_key(interval, lev, pos), lower[None, :])
+        key = stream_key(interval, lev, pos)
+        if not component.any():
+            return standard_normals(seed, members, key, lower[None, :], pair=False)
+        z = standard_normals(seed, members, key, lower[None, :])
         return np.where(component[None, :] == 0, z[0], z[1])
 
     def increment(lev, pos):  # over sub-interval pos of level lev, in units of sqrt(1)

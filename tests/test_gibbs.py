@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from tsblister.metropolis import Lattice, Metropolis, Midpoint
+from tsblister.lattice import Lattice
+from tsblister.steppers.metropolis import Metropolis
+from tsblister.steppers.midpoint import Midpoint
 from tsblister.options import read_options
 from tsblister.simulation import Simulation
 from tsblister.theory import (gibbs_comparison, gibbs_samples, gibbs_structure_function,

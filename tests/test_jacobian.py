@@ -23,7 +23,7 @@ from tsblister.jacobian import AnalyticJacobian
 from tsblister.model import Blister
 from tsblister.noise import FaceNoise
 from tsblister.options import read_options
-from tsblister.stepping import block_matrices
+from tsblister.steppers.ts import block_matrices
 
 EPS = np.finfo(float).eps
 STEP = 1e-6  # relative FD step

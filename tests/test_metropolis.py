@@ -8,7 +8,9 @@ from petsc4py import PETSc
 
 from conftest import ROOT, run_cli
 from tsblister.grid import H, P
-from tsblister.metropolis import Lattice, Metropolis, Midpoint
+from tsblister.lattice import Lattice
+from tsblister.steppers.metropolis import Metropolis
+from tsblister.steppers.midpoint import Midpoint
 from tsblister.model import flux_divergence, ito_drift
 from tsblister.noise import face_normals
 from tsblister.options import read_options

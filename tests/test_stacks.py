@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from tsblister import stepping
+from tsblister.steppers import ts as stepping
 
 TIGHT = ["-blister_newton_kappa", 0]
 # the deterministic 2D default of one rank, given explicitly
@@ -187,7 +187,7 @@ def test_the_kept_preconditioner_is_rebuilt_after_slow_solves_only(petsc_options
 
     from tsblister.options import read_options
     from tsblister.simulation import Simulation
-    from tsblister.stepping import REBUILD_ITS
+    from tsblister.steppers.ts import REBUILD_ITS
 
     petsc_options(da_grid_x=17, da_grid_y=17)
     noise = NOISY_2D + ["-blister_dt", 1e-9, "-blister_t_end", 3e-8]

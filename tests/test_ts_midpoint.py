@@ -12,7 +12,7 @@ import pytest
 
 from conftest import run_cli
 from test_jacobian import SHIFT, analytic, build, compare, fd_jacobian, state
-from tsblister.metropolis import Lattice
+from tsblister.lattice import Lattice
 from tsblister.noise import MidpointNoise, dyadic_step, face_normals
 from tsblister.options import read_options
 

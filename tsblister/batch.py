@@ -1,5 +1,5 @@
 """Batched ensembles of the Metropolis scheme: B members advance together in one set of
-numpy arrays (metropolis.py), the ranks share out the members, rank 0 writes.
+numpy arrays (steppers/metropolis.py, steppers/midpoint.py), the ranks share out the members, rank 0 writes.
 
 Member k of a batch is realization k of the ensemble with its own random stream, so it
 equals a single run of realization k whatever the batch size or the rank count. The rows,
@@ -11,7 +11,6 @@ output.Output; a checkpoint (every -blister_checkpoint_steps steps, after
 
 import time
 
-import h5py
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -19,12 +18,14 @@ from petsc4py import PETSc
 from . import checkpoint as ckpt
 from .diagnostics import Diagnostics
 from .grid import Grid
-from .metropolis import Lattice, Metropolis, Midpoint
+from .lattice import Lattice
 from .model import Blister
 from .noise import noise_level
 from .options import InputError
 from .output import replay
 from .simulation import _SIGNAL, Interrupted, RunStopped
+from .steppers.metropolis import Metropolis
+from .steppers.midpoint import Midpoint
 from .trackers import DIAGNOSTICS, INTERVENTIONS, WallWatch, save_times
 
 FORMAT = "tsblister-batch-checkpoint-1"

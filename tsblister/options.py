@@ -240,7 +240,7 @@ def read_options(database):
             raise InputError(f"{opt.flag}: {opt.check[1]} (got {value})")
         values[opt.name] = value
     if values["noise_scheme"] == "auto":
-        one_to_one = values["dim"] == 1 and values["bc"] == "pinned"  # metropolis.Midpoint
+        one_to_one = values["dim"] == 1 and values["bc"] == "pinned"  # steppers.midpoint.Midpoint
         values["noise_scheme"] = "midpoint" if one_to_one else \
             "ts_midpoint" if values["dim"] == 2 else "metropolis"
     return values

@@ -10,7 +10,7 @@ from .diagnostics import Diagnostics
 from .grid import Grid
 from .model import Blister
 from .noise import PositivityError, dyadic_step, make_noise, next_step
-from .stepping import make_ts
+from .steppers.ts import make_ts
 from .trackers import SaveTracker, WallWatch
 
 

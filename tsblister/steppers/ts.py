@@ -34,8 +34,8 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .grid import H
-from .options import InputError
+from ..grid import H
+from ..options import InputError
 
 ONE_STEP = (PETSc.TS.Type.THETA, PETSc.TS.Type.BEULER, PETSc.TS.Type.CN)
 
@@ -104,7 +104,7 @@ def make_ts(problem, params):
     if rebuild_its < 0:
         rebuild_its = kept_its if params["jacobian"] == "analytic" else 0
     if params["jacobian"] == "analytic":
-        from .jacobian import set_analytic_jacobian
+        from ..jacobian import set_analytic_jacobian
         set_analytic_jacobian(ts, problem, rebuild_its, test, params["jacobian_reuse"])
     elif rebuild_its:
         raise InputError(f"-blister_pc_rebuild_its {rebuild_its}: needs -blister_jacobian "

@@ -1,51 +1,23 @@
-"""Figures 2 to 5 of the paper from a campaign's HDF5 files, and a table of fitted exponents.
+"""Figures 2 to 5 of the paper from a loaded Campaign (matplotlib, Agg)."""
 
-    python -m tsblister.plot CAMPAIGN_DIR --out FIG_DIR [--table TABLE.md]
-        [--fit-1d 1e-4 1e-2] [--fit-2d 1e-4 end] [--collapse 1e-3 1e-2]
-
-CAMPAIGN_DIR holds fig2_N*.h5 (2D: N = 0 and the noisy ensemble) and fig35_N*.h5 (1D:
-N = 0 and ensembles for N > 0), as written by `python -m tsblister ... -blister_output`.
-N, eps and dim are read from each file's /parameters, not from its name. Each figure is
-written as FIG_DIR/figK.png and .pdf; a figure whose files are all absent is skipped with
-a notice, and a panel whose file is absent says so. The exponent table (markdown) goes to
-stdout and to --table. A missing or unreadable input: one line on stderr, exit status 2.
-
-R is the second-moment radius of (h - eps)_+ (physics notes); for the self-similar profile
-the front is at sqrt(7) R in 1D and at 2 R in 2D.
-"""
-
-import argparse
 import math
-import sys
-from dataclasses import dataclass
-from fractions import Fraction
-from pathlib import Path
 
-import h5py
-import numpy as np
-
-try:
-    import matplotlib
-except ImportError:  # one line for `python -m tsblister.plot`; importers get the ImportError
-    if __name__ == "__main__":
-        print("tsblister.plot: error: needs matplotlib: pip install 'tsblister[plot]'",
-              file=sys.stderr)
-        sys.exit(2)
-    raise
+import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm, TwoSlopeNorm  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
-from .theory import EXPONENTS, ensemble_exponent, fit_power_law  # noqa: E402
+from ..theory import EXPONENTS  # noqa: E402
+from .read import FRONT, notice  # noqa: E402
+from .tables import frac, positive  # noqa: E402
 
-PROG = "tsblister.plot"
 T_FIG2 = 1.4e-4  # the paper's 2D figure time
 T_FIG3 = 7.8e-3  # the paper's 1D figure time
 FILM_MULTIPLE = 3  # the contour h = 3 eps ("three times the film")
-FRONT = {1: math.sqrt(7.0), 2: 2.0}  # front / second-moment radius, self-similar profile
 FRONT_TEX = {1: r"\sqrt{7}", 2: "2"}
 STYLE = {
     "font.size": 11, "axes.labelsize": 13, "axes.titlesize": 12, "legend.fontsize": 9,
@@ -53,186 +25,6 @@ STYLE = {
 }
 
 
-class PlotInputError(Exception):
-    """An input the plots cannot use (one line for the user, naming the file)."""
-
-
-class EmptyRun(PlotInputError):
-    """A readable output file without any saved rows yet (a run just started)."""
-
-
-def notice(message):
-    """One line on stderr."""
-    print(f"{PROG}: {message}", file=sys.stderr)
-
-
-# ----------------------------------------------------------------------------- loading
-
-@dataclass
-class Run:
-    """One output file: its parameters, diagnostics rows and snapshots."""
-
-    path: Path
-    N: float
-    dim: int
-    eps: float
-    M: int  # realizations in the file (1: a single run)
-    status: str
-    t: np.ndarray  # /diagnostics (ensemble means for an ensemble)
-    R: np.ndarray
-    H: np.ndarray
-    X: np.ndarray
-    R_sem: np.ndarray  # NaN for a single run
-    H_sem: np.ndarray
-    R_all: np.ndarray  # [M, times] per realization (one row for a single run)
-    H_all: np.ndarray
-    front: np.ndarray  # the blister region's front (NaN in files written before it)
-    front_sem: np.ndarray
-    snap_t: np.ndarray
-    snap_h: np.ndarray  # first realization
-    h_mean: np.ndarray  # ensemble mean (= snap_h for a single run)
-    x: np.ndarray
-    y: np.ndarray  # empty in 1D
-
-    @property
-    def name(self):
-        return self.path.name
-
-    @property
-    def noisy(self):
-        return self.N > 0
-
-    def label(self):
-        return f"$N = {self.N:g}$" + (f" ($M = {self.M}$)" if self.M > 1 else "")
-
-    def require_snapshots(self):
-        """Raise EmptyRun if the file holds no snapshot (-blister_snapshot_every 0)."""
-        if self.snap_t.size == 0:
-            raise EmptyRun(f"{self.name}: no snapshots (-blister_snapshot_every 0?)")
-
-    def nearest_snapshot(self, target, mean=True):
-        """(t, h) at the snapshot time nearest `target` in log t; h the mean if `mean`."""
-        self.require_snapshots()
-        t = np.where(self.snap_t > 0, self.snap_t, np.nan)
-        if np.all(np.isnan(t)):
-            i = 0
-        else:
-            i = int(np.nanargmin(np.abs(np.log(t / target))))
-        return float(self.snap_t[i]), (self.h_mean if mean else self.snap_h)[i]
-
-    def at(self, t, values):
-        """values (one per diagnostics row) at the row nearest time t."""
-        return values[int(np.argmin(np.abs(self.t - t)))]
-
-
-def _open(path):
-    try:
-        return h5py.File(path, "r", locking=False)  # a running campaign keeps its files open
-    except TypeError:  # pragma: no cover - old h5py
-        return h5py.File(path, "r")
-
-
-def _reason(err):
-    text = str(err).strip().splitlines()
-    return text[0] if text else type(err).__name__
-
-
-def load_run(path):
-    """Read one campaign file into a Run (PlotInputError naming it if it cannot be used)."""
-    path = Path(path)
-    try:
-        with _open(path) as f:
-            par = f["parameters"].attrs
-            d = f["diagnostics"]
-            nt = min(d[k].shape[0] for k in ("t", "R", "H", "X"))  # a file being written
-            if nt == 0:                                                # may lag by a row
-                raise EmptyRun(f"{path}: no saved rows yet (status {_attr(f, 'status')})")
-            t = np.asarray(d["t"][:nt], float)
-            rows = {k: np.asarray(d[k][:nt], float) for k in ("R", "H", "X")}
-            rows["front"] = np.asarray(d["front"][:nt], float) if "front" in d else \
-                np.full(nt, np.nan)
-            ens = f.get("ensemble")
-            M = int(ens["R"].shape[0]) if ens is not None and "R" in ens else 1
-            nan = np.full(nt, np.nan)
-            R_sem = np.asarray(ens["R_sem"][:nt], float) if M > 1 else nan
-            H_sem = np.asarray(ens["H_sem"][:nt], float) if M > 1 else nan
-            front_sem = np.asarray(ens["front_sem"][:nt], float) \
-                if M > 1 and "front_sem" in ens else nan
-            every = {k: np.asarray(ens[k][:, :nt], float) if M > 1 else rows[k][None, :]
-                     for k in ("R", "H")}
-            s = f["snapshots"]
-            ns = min(s["t"].shape[0], s["h"].shape[0])
-            snap_t = np.asarray(s["t"][:ns], float)
-            snap_h = np.asarray(s["h"][:ns], float)
-            h_mean = np.asarray(ens["h_mean"][:ns], float) if M > 1 else snap_h
-            g = f["grid"]
-            run = Run(
-                path=path, N=float(par["N"]), dim=int(par["dim"]), eps=float(par["eps"]),
-                M=M, status=_attr(f, "status"), t=t, R=rows["R"], H=rows["H"],
-                X=rows["X"], R_sem=R_sem, H_sem=H_sem, R_all=every["R"], H_all=every["H"],
-                front=rows["front"], front_sem=front_sem,
-                snap_t=snap_t,
-                snap_h=snap_h, h_mean=h_mean, x=np.asarray(g["x"][...], float),
-                y=np.asarray(g["y"][...], float) if "y" in g else np.empty(0))
-    except PlotInputError:
-        raise
-    except FileNotFoundError:
-        raise PlotInputError(f"{path}: no such file") from None
-    except (OSError, KeyError, ValueError, TypeError, IndexError) as err:
-        raise PlotInputError(f"{path}: not a readable tsblister output file "
-                             f"({_reason(err)})") from None
-    if run.snap_h.ndim != run.dim + 1 and run.snap_t.size:
-        raise PlotInputError(f"{path}: /snapshots/h has {run.snap_h.ndim - 1} space axes "
-                             f"but dim = {run.dim}")
-    return run
-
-
-def _attr(f, key):
-    value = f.attrs.get(key, "unknown")
-    return value.decode() if isinstance(value, bytes) else str(value)
-
-
-@dataclass
-class Campaign:
-    """The runs of a campaign directory: fig2 (2D) and fig35 (1D), each keyed by N."""
-
-    directory: Path
-    fig2: dict
-    fig35: dict
-
-    def runs(self):
-        return list(self.fig2.values()) + list(self.fig35.values())
-
-
-def load_campaign(directory):
-    """Load fig2_N*.h5 and fig35_N*.h5 from `directory` (N from each file's parameters)."""
-    directory = Path(directory)
-    if not directory.is_dir():
-        raise PlotInputError(f"{directory}: " + ("not a directory" if directory.exists()
-                                                 else "campaign directory not found"))
-    groups = {}
-    for prefix, dim in (("fig2", 2), ("fig35", 1)):
-        runs = {}
-        for path in sorted(directory.glob(f"{prefix}_N*.h5")):
-            try:
-                run = load_run(path)
-            except EmptyRun as err:
-                notice(f"{err}; left out")
-                continue
-            if run.dim != dim:
-                raise PlotInputError(f"{path}: dim = {run.dim}, expected {dim} for {prefix}")
-            if run.N in runs:
-                raise PlotInputError(f"{path}: N = {run.N:g} also in {runs[run.N].name}")
-            if run.status != "finished":
-                notice(f"{path.name}: status '{run.status}'; plotting what it holds")
-            runs[run.N] = run
-        groups[prefix] = dict(sorted(runs.items()))
-    if not groups["fig2"] and not groups["fig35"]:
-        raise PlotInputError(f"{directory}: no campaign files (fig2_N*.h5, fig35_N*.h5)")
-    return Campaign(directory, groups["fig2"], groups["fig35"])
-
-
-# ----------------------------------------------------------------------------- helpers
 
 def _pair(runs):
     """(the N = 0 run or None, the noisy run with the largest N or None)."""
@@ -265,20 +57,10 @@ def _letters(axes):
             ax.set_title(f"{letter}) {ax.get_title()}")
 
 
-def _positive(t, *ys):
-    keep = t > 0
-    return (t[keep],) + tuple(y[keep] for y in ys)
-
-
 def _guide(ax, t, t_ref, y_ref, exponent, text, **kw):
     """A power-law guide y_ref (t/t_ref)^exponent over the times t, labelled in the legend."""
     t = np.geomspace(t[0], t[-1], 20)
     ax.plot(t, y_ref * (t / t_ref) ** exponent, ls="--", lw=1.3, label=text, **kw)
-
-
-def _frac(value):
-    f = Fraction(value).limit_denominator(30)
-    return f"{f.numerator}/{f.denominator}" if f.denominator != 1 else f"{f.numerator}"
 
 
 def _log_edges(t):
@@ -324,7 +106,6 @@ def _in_window(times, window, what):
     return idx
 
 
-# ----------------------------------------------------------------------------- figures
 
 def fig2(camp, args):
     """2D: h (N = 0) and <h> (N > 0) near t = 1.4e-4, their difference, a cut through the
@@ -401,8 +182,8 @@ def _fig2_difference(ax, fig, det, sto, fields):
             f"$t = {_tex(t0)}$ and ${_tex(t1)}$")
     ax.set_title(r"$\Delta h = h_{N=0} - \langle h\rangle_{N=%g}$" % sto.N + "\n" + when)
     fig.colorbar(im, ax=ax, label=r"$\Delta h$", shrink=0.85)
-    ax.legend(handles=[Line2D([], [], c="k", label=f"$h = 3\\epsilon$, $N = 0$"),
-                       Line2D([], [], c="k", ls="--", label=f"$h = 3\\epsilon$, "
+    ax.legend(handles=[Line2D([], [], c="k", label="$h = 3\\epsilon$, $N = 0$"),
+                       Line2D([], [], c="k", ls="--", label="$h = 3\\epsilon$, "
                               f"$N = {sto.N:g}$")], loc="upper right")
 
 
@@ -424,7 +205,7 @@ def _fig2_cuts(a_cut, a_zoom, a_dif, det, sto, fields):
             ax.plot(sto.x, realization, "-", c="C3", lw=0.8, alpha=0.35,
                     label=f"one realization, $N = {sto.N:g}$")
         ax.axhline(det.eps, c="0.5", ls=":", lw=1, label=rf"film $\epsilon = {det.eps:g}$")
-        ax.axhline(level, c="0.5", ls="--", lw=1, label=rf"$3\epsilon$")
+        ax.axhline(level, c="0.5", ls="--", lw=1, label=r"$3\epsilon$")
         ax.set_xlabel("$x$")
     a_cut.set_ylabel(f"$h(x, y = {y0:.2g})$")
     a_cut.set_ylim(0, 1.08 * max(h0[j].max(), h1[j].max(),
@@ -448,18 +229,18 @@ def _fig2_height(ax, det, sto):
     """H(t) on log axes with the t^(-2/11) guide."""
     runs = [r for r in (det, sto) if r is not None]
     for r in runs:
-        t, H, sem = _positive(r.t, r.H, r.H_sem)
+        t, H, sem = positive(r.t, r.H, r.H_sem)
         c = "k" if not r.noisy else "C3"
         ax.loglog(t, H, "-", c=c, label=("$H$" if not r.noisy else r"$\langle H\rangle$")
                   + f", {r.label()}")
         if r.M > 1:
             ax.fill_between(t, H - sem, H + sem, color=c, alpha=0.25, lw=0)
     ref = det or sto
-    t, H = _positive(ref.t, ref.H)
+    t, H = positive(ref.t, ref.H)
     late = t >= min(1e-5, t[-1] / 10)
     b = EXPONENTS[(2, "deterministic")][1]
     tt = t[late]
-    _guide(ax, tt, tt[-1], 0.75 * H[late][-1], b, rf"$\propto t^{{{_frac(b)}}}$", c="C0")
+    _guide(ax, tt, tt[-1], 0.75 * H[late][-1], b, rf"$\propto t^{{{frac(b)}}}$", c="C0")
     ax.axvline(T_FIG2, c="0.6", ls=":", lw=1, label=f"$t = {_tex(T_FIG2)}$ (a-e)")
     ax.set(xlabel="$t$", ylabel=r"$H = \max\, h$")
     ax.set_title("height of the blister")
@@ -581,7 +362,7 @@ def _fig5_radius(ax, runs, colors, det, sto):
     fronts = all(np.isfinite(r.front).any() for r in runs)
     for r in runs:
         y, sem = (r.front, r.front_sem) if fronts else (r.R, r.R_sem)
-        t, y, sem = _positive(r.t, y, sem)
+        t, y, sem = positive(r.t, y, sem)
         name = r"\mathrm{front}" if fronts else "R"
         if r.M > 1:
             ax.loglog(t, y, c=colors[r.N], marker="o", ms=3, lw=1.2,
@@ -597,10 +378,10 @@ def _fig5_radius(ax, runs, colors, det, sto):
     for run, b, factor, c in ((det, b_det, 0.8, "C0"), (sto, b_sto, 1.25, "C2")):
         if run is None:
             continue
-        t, R = _positive(run.t, run.front if fronts else run.R)
+        t, R = positive(run.t, run.front if fronts else run.R)
         late = t >= min(1e-4, t[-1] / 10)  # from the start of the default fit window
         _guide(ax, t[late], t[late][0], factor * R[late][0], b,
-               rf"$\propto t^{{{_frac(b)}}}$", c=c)
+               rf"$\propto t^{{{frac(b)}}}$", c=c)
     ax.set_title("spreading radius")
     ax.legend(loc="upper left")
 
@@ -656,199 +437,3 @@ def save(fig, out, name):
     plt.close(fig)
     return paths
 
-
-# ----------------------------------------------------------------------------- table
-
-def fit_window(run, fit_1d, fit_2d):
-    """The fit window of a run, clipped to the file's times: (t_min, t_max)."""
-    lo, hi = fit_1d if run.dim == 1 else fit_2d
-    t = run.t[run.t > 0]
-    hi = t.max() if hi is None else hi
-    return max(lo, t.min()), min(hi, t.max())
-
-
-def exponent_rows(camp, fit_1d, fit_2d):
-    """One dict per file: fitted exponents of R and H with standard errors (least squares for
-    a single run, the jackknife over the realizations for an ensemble), and theory."""
-    rows = []
-    for run in camp.runs():
-        lo, hi = fit_window(run, fit_1d, fit_2d)
-        row = {"run": run, "window": (lo, hi)}
-        for k, name in enumerate(("R", "H")):
-            theory = {reg: EXPONENTS[(run.dim, reg)][k] for reg in ("deterministic",
-                                                                    "stochastic")}
-            try:
-                if run.M > 1:
-                    b, se = ensemble_exponent(run.t, getattr(run, f"{name}_all"), lo, hi)
-                else:
-                    b, se = fit_power_law(run.t, getattr(run, name), lo, hi)
-            except ValueError as err:
-                row[name] = (None, None, theory, str(err))
-                continue
-            row[name] = (b, se, theory, None)
-        rows.append(row)
-    return rows
-
-
-def crossover_rows(camp, factor=1.1):
-    """For each 1D N > 0: (N, t, <R>, R_0) where <R> first exceeds R(N = 0) by `factor`."""
-    det = camp.fig35.get(0.0)
-    out = []
-    for run in camp.fig35.values():
-        if not run.noisy:
-            continue
-        if det is None:
-            out.append((run, None, "no N = 0 run"))
-            continue
-        t0, R0 = _positive(det.t, det.R)
-        t, R = _positive(run.t, run.R)
-        keep = (t >= t0[0]) & (t <= t0[-1])
-        t, R = t[keep], R[keep]
-        ref = np.exp(np.interp(np.log(t), np.log(t0), np.log(R0)))
-        ratio = R / ref
-        above = np.nonzero(ratio > factor)[0]
-        if not above.size:
-            out.append((run, None, f"none in the run (t <= {t[-1]:.3g})" if t.size else
-                        "no common times"))
-            continue
-        i = above[0]
-        if i == 0:
-            tc, Rc, Rc0 = t[0], R[0], ref[0]
-            note = "already at the first save"
-        else:
-            lr = np.log(ratio[i - 1:i + 1])
-            s = (math.log(factor) - lr[0]) / (lr[1] - lr[0])
-            lt = np.log(t[i - 1:i + 1])
-            tc = math.exp(lt[0] + s * (lt[1] - lt[0]))
-            Rc = math.exp(np.interp(math.log(tc), lt, np.log(R[i - 1:i + 1])))
-            Rc0 = Rc / factor
-            note = ""
-        out.append((run, (tc, Rc, Rc0), note))
-    return out
-
-
-def _exp_cells(entry):
-    b, se, theory, err = entry
-    th = " / ".join(f"{_frac(theory[r])} ({theory[r]:+.4f})" for r in ("deterministic",
-                                                                         "stochastic"))
-    if b is None:
-        return [f"n/a ({err})", "", th, ""]
-    lo, hi = b - 1.96 * se, b + 1.96 * se
-    agree = [short for r, short in (("deterministic", "det"), ("stochastic", "stoch"))
-             if lo <= theory[r] <= hi]
-    return [f"{b:.6f} ± {se:.6f}", f"[{lo:.4f}, {hi:.4f}]", th,
-            ", ".join(agree) if agree else "neither"]
-
-
-def format_table(rows, cross, factor=1.1):
-    """The markdown tables: exponents per file, then the 1D crossover."""
-    lines = [
-        "## Fitted exponents, y ~ t^b (least squares in log-log; ± 1 SE: the fit's for a single "
-        "run, the jackknife over the realizations for an ensemble; 95% = ± 1.96 SE)",
-        "",
-        "| file | dim | N | M | status | fit window | b_R ± SE | b_R 95% | R theory det / "
-        "stoch | R theory in 95% | b_H ± SE | b_H 95% | H theory det / stoch | H theory in 95% |",
-        "|" + "---|" * 14,
-    ]
-    for row in rows:
-        r = row["run"]
-        lo, hi = row["window"]
-        cells = [r.name, str(r.dim), f"{r.N:g}", str(r.M), r.status,
-                 f"[{lo:.3g}, {hi:.3g}]"] + _exp_cells(row["R"]) + _exp_cells(row["H"])
-        lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", "R is the second-moment radius of (h - eps)_+ (front: sqrt(7) R in 1D, 2 R "
-              "in 2D); for ensembles the fits are of the ensemble means <R>, <H>.", ""]
-    lines += [f"## Crossover (1D): first time <R>(t) exceeds R(t) of N = 0 by "
-              f"{100 * (factor - 1):.0f}%", ""]
-    if not cross:
-        lines.append("(no 1D runs with N > 0)")
-    else:
-        lines += ["| file | N | M | t_x | <R>(t_x) | R_N=0(t_x) | front sqrt(7)<R> | note |",
-                  "|" + "---|" * 8]
-        for run, hit, note in cross:
-            if hit is None:
-                cells = [run.name, f"{run.N:g}", str(run.M), note, "", "", "", ""]
-            else:
-                tc, Rc, Rc0 = hit
-                cells = [run.name, f"{run.N:g}", str(run.M), f"{tc:.3e}", f"{Rc:.4f}",
-                         f"{Rc0:.4f}", f"{FRONT[1] * Rc:.4f}", note]
-            lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
-# ----------------------------------------------------------------------------- CLI
-
-def _time(text):
-    if text.lower() in ("end", "t_end"):
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a time: {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"time must be > 0: {text!r}")
-    return value
-
-
-def parse_args(argv):
-    p = argparse.ArgumentParser(prog=f"python -m {PROG}", description=__doc__.splitlines()[0])
-    p.add_argument("campaign", type=Path, help="directory with fig2_N*.h5 and fig35_N*.h5")
-    p.add_argument("--out", type=Path, required=True, help="directory for the figures")
-    p.add_argument("--table", type=Path, help="also write the exponent table (markdown) here")
-    p.add_argument("--fit-1d", nargs=2, type=_time, default=[1e-4, 1e-2],
-                   metavar=("TMIN", "TMAX"), help="1D fit window (default 1e-4 1e-2)")
-    p.add_argument("--fit-2d", nargs=2, type=_time, default=[1e-4, None],
-                   metavar=("TMIN", "TMAX"), help="2D fit window; TMAX 'end' = the file's "
-                   "last time (default 1e-4 end)")
-    p.add_argument("--collapse", nargs=2, type=float, default=[1e-3, 1e-2],
-                   metavar=("TMIN", "TMAX"), help="snapshot times of the Fig. 5 collapse "
-                   "(default 1e-3 1e-2)")
-    p.add_argument("--only", nargs="+", choices=sorted(FIGURES), help="just these figures")
-    args = p.parse_args(argv)
-    for name in ("fit_1d", "fit_2d"):
-        lo, hi = getattr(args, name)
-        if lo is None:
-            p.error(f"--{name.replace('_', '-')}: TMIN must be a number")
-        if hi is not None and hi <= lo:
-            p.error(f"--{name.replace('_', '-')}: TMAX must exceed TMIN")
-    return args
-
-
-def main(argv=None):
-    args = parse_args(sys.argv[1:] if argv is None else argv)
-    try:
-        camp = load_campaign(args.campaign)
-        try:
-            args.out.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise PlotInputError(f"--out {args.out}: cannot create ({_reason(err)})") from None
-        with plt.rc_context(STYLE):
-            for name, make in FIGURES.items():
-                if args.only and name not in args.only:
-                    continue
-                try:
-                    fig = make(camp, args)
-                except EmptyRun as err:  # e.g. a run saved without snapshots
-                    plt.close("all")
-                    notice(f"{name} skipped: {err}")
-                    continue
-                if fig is not None:
-                    paths = save(fig, args.out, name)
-                    print(f"wrote {paths[0]} and .pdf")
-        table = format_table(exponent_rows(camp, args.fit_1d, args.fit_2d),
-                             crossover_rows(camp))
-        print(table, end="")
-        if args.table is not None:
-            try:
-                args.table.write_text(table)
-            except OSError as err:
-                raise PlotInputError(f"--table {args.table}: cannot write "
-                                     f"({_reason(err)})") from None
-    except PlotInputError as err:
-        notice(str(err))
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,5 +1,8 @@
-"""The compiled step of the 1D midpoint scheme (metropolis.Midpoint): Newton for the
-implicit-midpoint move, its banded Jacobian and LU, and the Metropolis test, per member.
+"""The Metropolis step with the implicit-midpoint proposal (-blister_noise_scheme
+midpoint, 1D pinned): the Midpoint scheme, and its compiled kernels.
+
+The kernels: Newton for the implicit-midpoint move, its banded Jacobian and LU, and the
+Metropolis test, per member.
 
 Why compiled: a 1D film of 41 nodes gives arrays of a few hundred numbers, where each numpy
 or LAPACK call costs more in Python than in arithmetic, and a step makes about 11 Newton
@@ -22,21 +25,22 @@ H = dV lap^2 + dV diag(p_adhesion'(hb)) the Hessian of E. G (dV lap^2) G^T does 
 on the state, so it is assembled once as a band (`constant_band`).
 """
 
-import math
-
 import numpy as np
 from numba import njit
 
+from ..banded import lu_factor, lu_solve, lu_width
+from ..options import InputError
+from .metropolis import Metropolis
+
 KL = 3  # the bandwidth of G lap^2 G^T in 1D: the Jacobian has 7 diagonals
-WIDTH = 3 * KL + 1  # row storage of the LU with partial pivoting: columns i - KL .. i + 2 KL
-PIVOT_THRESHOLD = 0.1
+WIDTH = lu_width(KL)
 
 
 def constant_band(lattice):
     """The band (faces, 2 KL + 1) of G (dV lap^2) G^T: entry [f, KL + d] is (f, f + d)."""
     K = (lattice.G @ (lattice.dV * (lattice.lap_free @ lattice.lap_free)) @ lattice.GT).tocoo()
     if np.any(np.abs(K.row - K.col) > KL):
-        raise ValueError("midpoint1d: the grid is not 1D")
+        raise ValueError("midpoint: the grid is not 1D")
     band = np.zeros((K.shape[0], 2 * KL + 1))
     np.add.at(band, (K.row, KL + K.col - K.row), K.data)
     return band
@@ -174,62 +178,6 @@ def _jacobian(hb, s, flags, band, parts, ab):
 
 
 @njit(cache=True)
-def _factor(ab, piv):
-    """LU of the band in ab, in place (rows stored from column i - KL, fill-in up to
-    i + 2 KL); log |det|, -inf if singular. Threshold partial pivoting: a row is swapped in
-    only where the diagonal is below PIVOT_THRESHOLD of the column's largest entry, so most
-    factorizations keep the band and skip the fill-in columns. The pivots' product is kept
-    as mantissa and exponent: one log at the end instead of one per row."""
-    F = ab.shape[0]
-    mantissa, exponent, reach = 1.0, 0, KL
-    for k in range(F):
-        below = min(k + KL + 1, F)
-        diagonal = abs(ab[k, KL])
-        p, big = k, diagonal
-        for i in range(k + 1, below):
-            if abs(ab[i, k - i + KL]) > big:
-                p, big = i, abs(ab[i, k - i + KL])
-        if diagonal >= PIVOT_THRESHOLD * big:
-            p, big = k, diagonal
-        piv[k] = p
-        if not big > 0.0:
-            return -np.inf
-        if p != k:
-            reach = 2 * KL
-            for j in range(k, min(k + reach, F - 1) + 1):
-                t = ab[k, j - k + KL]
-                ab[k, j - k + KL] = ab[p, j - p + KL]
-                ab[p, j - p + KL] = t
-        last = min(k + reach, F - 1)
-        inverse = 1.0 / ab[k, KL]
-        for i in range(k + 1, below):
-            l = ab[i, k - i + KL] * inverse
-            ab[i, k - i + KL] = l
-            for j in range(k + 1, last + 1):
-                ab[i, j - i + KL] -= l * ab[k, j - k + KL]
-        mantissa, e = math.frexp(mantissa * big)
-        exponent += e
-    return np.log(mantissa) + exponent * np.log(2.0)
-
-
-@njit(cache=True)
-def _solve(ab, piv, b):
-    """b <- A^-1 b from _factor's LU."""
-    F = ab.shape[0]
-    for k in range(F):
-        p = piv[k]
-        if p != k:
-            b[k], b[p] = b[p], b[k]
-        for i in range(k + 1, min(k + KL + 1, F)):
-            b[i] -= ab[i, k - i + KL] * b[k]
-    for k in range(F - 1, -1, -1):
-        t = b[k]
-        for j in range(k + 1, min(k + 2 * KL + 1, F)):
-            t -= ab[k, j - k + KL] * b[j]
-        b[k] = t / ab[k, KL]
-
-
-@njit(cache=True)
 def newton(base, target, w, fixed, s, flags, band, steps, tol, hb, eg, psi, x, parts, ab,
            piv, step):
     """The move w with xi_base(w) = target, by Newton from w (in place): solved or not. A
@@ -249,11 +197,11 @@ def newton(base, target, w, fixed, s, flags, band, steps, tol, hb, eg, psi, x, p
         if done:
             return True
         _jacobian(hb, s, flags, band, parts, ab)
-        if not np.isfinite(_factor(ab, piv)):
+        if not np.isfinite(lu_factor(ab, piv, KL)):
             return False
         for f in range(F):
             step[f] = x[f] - target[f]
-        _solve(ab, piv, step)
+        lu_solve(ab, piv, step, KL)
         room = 1.0
         for i in range(n):
             west = step[i - 1] if i > 0 else 0.0
@@ -313,7 +261,7 @@ def log_ratio(base, E_base, w, y, x_f, fixed, s, flags, band, newton_steps, newt
     F = w.size
     kT = s[2]
     _jacobian(hb, s, flags, band, parts, ab)
-    logdet_f = _factor(ab, piv)
+    logdet_f = lu_factor(ab, piv, KL)
     if not np.isfinite(logdet_f):
         return -np.inf, 0.0
     for f in range(F):
@@ -321,7 +269,7 @@ def log_ratio(base, E_base, w, y, x_f, fixed, s, flags, band, newton_steps, newt
     if not _noise_of(y, back, fixed, s, flags, hb, eg, psi, x_r, parts):
         return -np.inf, 0.0
     _jacobian(hb, s, flags, band, parts, ab)
-    logdet_r = _factor(ab, piv)
+    logdet_r = lu_factor(ab, piv, KL)
     quad = 0.0
     for f in range(F):
         quad += x_f[f] * x_f[f] - x_r[f] * x_r[f]
@@ -370,3 +318,76 @@ def log_ratios(base, E_base, w, fixed, s, flags, band, newton_steps, newton_tol,
         out[k], E_y[k] = log_ratio(base[k], E_base[k], w[k], y, x_f, fixed, s, flags, band,
                                    newton_steps, newton_tol, return_tol, hb, eg, psi, x_r, x,
                                    parts, ab, piv, step, back)
+
+
+class Midpoint(Metropolis):
+    """The Metropolis step with the implicit-midpoint proposal (-blister_noise_scheme
+    midpoint), on grids where G^T is one to one (1D, pinned).
+
+    The frozen-mobility proposal of Metropolis is rejected at a rate that falls only as
+    dt^0.4 (docs/noise.md): its Gaussian cannot follow the mobility that the stiff modes,
+    redrawn at every step, change by about 10%. Here the face move w from h solves
+
+        w = dt phi_s(hb) + sqrt(2 kT dt D(hb)) xi,   hb = (h + y)/2 = h + G^T w/2,
+
+    with phi_s the face drift -D G grad E + kT S of the Ito drift's half S (Stratonovich
+    form) and D = m(hb)/dV: an implicit midpoint step. xi_h(w) is explicit, and the move
+    has the density q_h(w) = phi(xi_h(w)) |det d xi_h/dw| (G^T one to one: that of y). The
+    reverse move from y is -w, with the same hb. Newton's method (a banded Jacobian of
+    bandwidth 3 in 1D, analytic, banded LU; compiled below) finds w; the move is accepted only if
+    Newton from y for the reverse noise returns to h, so the proposal is one to one on the
+    moves it makes and the step stays exact whatever the map xi_h does at high stiffness.
+    For a quadratic E, the energy and the drift cancel in the acceptance, and Crank-Nicolson
+    keeps the stiff modes out of hb, so nearly every move is accepted.
+    """
+
+    NEWTON_STEPS = 30
+    NEWTON_TOL = 1e-10  # Newton stops where |xi_base(w) - target| is below this
+    RETURN_TOL = 1e-8  # the reverse solve must return -w to this fraction of max |w|
+
+    def __init__(self, lattice, params, h_fixed, dt):
+        if lattice.R is not None or lattice.dim != 1:
+            raise InputError("-blister_noise_scheme midpoint: needs a grid where every face "
+                             "move moves mass (1D, -blister_bc pinned); use metropolis")
+        super().__init__(lattice, params, h_fixed, dt)
+        self.model = Model(lattice, params, h_fixed, dt)
+
+    def _factorizations(self):
+        """None: the midpoint proposal factors its own banded Jacobian (below)."""
+
+    def _constants(self):
+        m = self.model
+        return m.fixed, m.scalars, m.flags, m.band, self.NEWTON_STEPS, self.NEWTON_TOL
+
+    def solve(self, base, target, w):
+        """The move w with xi_base(w) = target, by Newton from w: (w, solved mask)."""
+        w = np.array(w, dtype=float)
+        solved = np.zeros(base.shape[0], bool)
+        solve(np.ascontiguousarray(base), np.ascontiguousarray(target), w,
+                         *self._constants(), solved)
+        return w, solved
+
+    def log_acceptance(self, h, E_h, w):
+        """log of the acceptance ratio of the moves w from h (energies E_h), -inf where the
+        reverse solve does not return; also E(y)."""
+        out, E_y = np.empty(h.shape[0]), np.zeros(h.shape[0])
+        log_ratios(np.ascontiguousarray(h), np.asarray(E_h, dtype=float),
+                              np.ascontiguousarray(w), *self._constants(), self.RETURN_TOL,
+                              out, E_y)
+        return out, E_y
+
+    def linearization(self, h):
+        return {"E": self.energy(h)}
+
+    def step(self, h, lin, xi, zeta, uniform):
+        h, E = np.array(h, dtype=float), lin["E"].copy()
+        accepted, positive = np.zeros(h.shape[0], bool), np.zeros(h.shape[0], bool)
+        with np.errstate(divide="ignore"):
+            log_u = np.log(uniform)
+        steps(h, E, np.ascontiguousarray(xi), log_u, *self._constants(),
+                         self.RETURN_TOL, accepted, positive)
+        return h, {"E": E}, accepted, positive
+
+    def auxiliary(self, realizations, interval, level, position):
+        """None: the midpoint proposal has no auxiliary noise."""
+        return None

@@ -1,10 +1,11 @@
 """Convergence in dt on one Brownian path: options/n8.opts at dt, dt/2, dt/4, ... with
 -blister_noise_dt fixed, so every run sees the same path (noise.face_normals).
 
-Prints <R>(t) (or --quantity front, H, R_domain) at the chosen times with its standard error over the realizations, the
-mean pathwise |R_dt - R_dt/2| (same realization, same path) with its standard error, the
-exponent of <R> over [1e-4, 1e-3] with a jackknife 95% interval over the realizations, the
-acceptance and the wall time of each run.
+Prints, for each --quantity (R by default; front, H, R_domain), its mean at the decades and
+half-decades from 1e-4 to t_end with its standard error over the realizations, the mean
+pathwise |q_dt - q_dt/2| (same realization, same path) with its standard error, the
+exponents over [1e-4, 1e-3] and [1e-3, 1e-2] (where the run reaches them) with jackknife
+95% intervals over the realizations, the acceptance and the wall time of each run.
 
     python bench/dt_study.py --dt 1e-6 --levels 4 --realizations 40 --t-end 1e-3
 """
@@ -33,7 +34,8 @@ def run(dt, base, args, out):
         e = f["ensemble"]
         steps = round(args.t_end / dt)
         rejected = e["rejections"][:, -1].sum() / (steps * args.realizations)
-        return f["diagnostics/t"][:], e[args.quantity][:], 1 - rejected, wall
+        return (f["diagnostics/t"][:], {q: e[q][:] for q in args.quantity}, 1 - rejected,
+                wall)
 
 
 def main():
@@ -47,8 +49,9 @@ def main():
     ap.add_argument("--t-end", type=float, default=1e-3)
     ap.add_argument("--ranks", type=int, default=2)
     ap.add_argument("--out", default="out/dt_study")
-    ap.add_argument("--quantity", default="R", choices=("R", "front", "H", "R_domain"),
-                    help="the diagnostic compared (the blister region's R by default)")
+    ap.add_argument("--quantity", nargs="+", default=["R"],
+                    choices=("R", "front", "H", "R_domain"),
+                    help="the diagnostics compared (the blister region's R by default)")
     ap.add_argument("extra", nargs="*", help="more tsblister options (after --)")
     args = ap.parse_args()
     os.makedirs(ROOT / args.out, exist_ok=True)
@@ -56,32 +59,46 @@ def main():
     for level in range(args.first_level, args.first_level + args.levels):
         dt = args.dt / 2 ** level
         results.append((dt,) + run(dt, args.dt, args, ROOT / args.out / f"dt{level}.h5"))
+    for q in args.quantity:
+        table(q, results, args)
+
+
+def table(q, results, args):
+    """The tables of one quantity q over the runs."""
     t = results[0][1]
-    marks = [i for i, ti in enumerate(t) if ti > 0 and any(abs(np.log10(ti / m)) < 0.02
-                                                            for m in (1e-4, 3.16e-4, 1e-3))]
+    marks = [i for i, ti in enumerate(t) if ti > 0 and any(
+        abs(np.log10(ti / m)) < 0.02 for m in (1e-4, 3.16e-4, 1e-3, 3.16e-3, 1e-2))]
+    windows = [(lo, hi) for lo, hi in ((1e-4, 1e-3), (1e-3, 1e-2))
+               if hi <= t[-1] * (1 + 1e-9)]
     m = args.realizations
-    print(f"{args.options}, {m} realizations, one Brownian path per realization "
-          f"(noise_dt = {args.dt:g}); +- is one standard error over the realizations\n")
-    head = " | ".join(f"<R>({t[i]:.3g})" for i in marks)
-    print(f"| dt | {head} | mean |R_dt - R_2dt| at {t[marks[-1]]:.3g} | exponent [1e-4, 1e-3] "
-          f"(95%) | accepted | wall |")
-    print("|" + "---|" * (len(marks) + 5))
-    for k, (dt, t_run, R, acc, wall) in enumerate(results):  # saves round to each dt
+    print(f"\n{q}: {args.options} {' '.join(args.extra)}, {m} realizations, one Brownian path "
+          f"per realization (noise_dt = {args.dt:g}); +- is one standard error over the "
+          f"realizations\n")
+    head = " | ".join(f"<{q}>({t[i]:.3g})" for i in marks)
+    fits = " | ".join(f"exponent [{lo:g}, {hi:g}] (95%)" for lo, hi in windows)
+    print(f"| dt | {head} | mean |{q}_dt - {q}_2dt| at {t[marks[-1]]:.3g} | {fits} | accepted "
+          f"| wall |")
+    print("|" + "---|" * (len(marks) + len(windows) + 4))
+    for k, (dt, t_run, values, acc, wall) in enumerate(results):  # saves round to each dt
+        R = values[q]
         cells = " | ".join(f"{R[:, i].mean():.4f} ± {R[:, i].std(ddof=1) / np.sqrt(m):.4f}"
                            for i in marks)
         if k:
-            d = np.abs(R[:, marks[-1]] - results[k - 1][2][:, marks[-1]])
+            d = np.abs(R[:, marks[-1]] - results[k - 1][2][q][:, marks[-1]])
             diff = f"{d.mean():.4f} ± {d.std(ddof=1) / np.sqrt(m):.4f}"
         else:
             diff = ""
-        b, se = ensemble_exponent(t_run, R, 1e-4, 1e-3)
-        ci = 1.96 * se
-        print(f"| {dt:.4g} | {cells} | {diff} | {b:.3f} ± {ci:.3f} | {acc:.3f} | {wall:.0f} s |")
-    print("\nThe change of <R> on halving dt, realization by realization (same path), mean ± SE:\n")
+        exps = []
+        for lo, hi in windows:
+            b, se = ensemble_exponent(t_run, R, lo, hi)
+            exps.append(f"{b:.3f} ± {1.96 * se:.3f}")
+        print(f"| {dt:.4g} | {cells} | {diff} | {' | '.join(exps)} | {acc:.3f} | {wall:.0f} s |")
+    print(f"\nThe change of <{q}> on halving dt, realization by realization (same path), "
+          "mean ± SE:\n")
     print("| dt | " + " | ".join(f"at {t[i]:.3g}" for i in marks) + " |")
     print("|" + "---|" * (len(marks) + 1))
     for k in range(1, len(results)):
-        fine, coarse = results[k][2], results[k - 1][2]
+        fine, coarse = results[k][2][q], results[k - 1][2][q]
         cells = []
         for i in marks:
             d = fine[:, i] - coarse[:, i]

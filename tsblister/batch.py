@@ -1,5 +1,6 @@
-"""Batched ensembles of the Metropolis scheme: B members advance together in one set of
-numpy arrays (steppers/metropolis.py, steppers/midpoint.py), the ranks share out the members, rank 0 writes.
+"""Batched ensembles of the exact schemes: B members advance together in one set of numpy
+arrays (steppers/metropolis.py, steppers/midpoint.py), the ranks share out the members,
+rank 0 writes.
 
 Member k of a batch is realization k of the ensemble with its own random stream, so it
 equals a single run of realization k whatever the batch size or the rank count. The rows,

@@ -271,7 +271,8 @@ def fig3(camp, args):
     eps = runs[0].eps
     for ax in axes:
         ax.axhline(FILM_MULTIPLE * eps, c="0.5", ls="--", lw=1)
-        ax.set(xlabel="$x$", ylabel="$h$", xlim=(runs[0].x[0], runs[0].x[-1]))
+        ax.set(xlabel="$x$", ylabel="$h$", xlim=(min(r.x[0] for r in runs),  # the widest box
+                                                 max(r.x[-1] for r in runs)))
     axes[0].set_title(f"profiles near $t = {_tex(T_FIG3)}$")
     axes[1].set_yscale("log")
     top = max(float(np.max(r.nearest_snapshot(T_FIG3, mean=False)[1])) for r in runs)

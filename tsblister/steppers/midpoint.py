@@ -72,8 +72,8 @@ class Model:
     def __init__(self, lattice, params, h_fixed, dt):
         self.band = constant_band(lattice)
         self.fixed = np.asarray(h_fixed, dtype=float)
-        self.scalars = np.array([lattice.spacing[0], dt, 0.5 * params["N"] ** 2, params["vdw"], params["spring"],
-                                 params["spring_length"]])
+        self.scalars = np.array([lattice.spacing[0], dt, 0.5 * params["N"] ** 2, params["vdw"],
+                                 params["spring"], params["spring_length"]])
         self.flags = np.array([bool(params["ito_correction"]),
                                params["mobility"] == "entropy"])
 

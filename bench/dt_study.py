@@ -25,11 +25,14 @@ from tsblister.theory import ensemble_exponent  # noqa: E402
 
 
 def run(dt, base, args, out):
-    wall = tsblister(args.ranks, "-options_file", ROOT / args.options, "-blister_dt", repr(dt),
-                     "-blister_noise_dt", repr(base), "-blister_t_end", repr(args.t_end),
-                     "-blister_realizations", args.realizations, "-blister_nsave", 21,
-                     "-blister_t_save_first", "1e-5", "-blister_snapshot_every", 0,
-                     "-blister_quiet", "-blister_output", out, *args.extra)
+    wall = float("nan")
+    if not (args.reuse and out.exists()):
+        wall = tsblister(args.ranks, "-options_file", ROOT / args.options, "-blister_dt",
+                         repr(dt), "-blister_noise_dt", repr(base), "-blister_t_end",
+                         repr(args.t_end), "-blister_realizations", args.realizations,
+                         "-blister_nsave", 21, "-blister_t_save_first", "1e-5",
+                         "-blister_snapshot_every", 0,
+                         "-blister_quiet", "-blister_output", out, *args.extra)
     with h5py.File(out, "r") as f:
         e = f["ensemble"]
         steps = round(args.t_end / dt)
@@ -52,6 +55,8 @@ def main():
     ap.add_argument("--quantity", nargs="+", default=["R"],
                     choices=("R", "front", "H", "R_domain"),
                     help="the diagnostics compared (the blister region's R by default)")
+    ap.add_argument("--reuse", action="store_true",
+                    help="read the outputs that --out already holds instead of rerunning them")
     ap.add_argument("extra", nargs="*", help="more tsblister options (after --)")
     args = ap.parse_args()
     os.makedirs(ROOT / args.out, exist_ok=True)
@@ -66,8 +71,9 @@ def main():
 def table(q, results, args):
     """The tables of one quantity q over the runs."""
     t = results[0][1]
-    marks = [i for i, ti in enumerate(t) if ti > 0 and any(
-        abs(np.log10(ti / m)) < 0.02 for m in (1e-4, 3.16e-4, 1e-3, 3.16e-3, 1e-2))]
+    saved = np.log10(np.where(t > 0, t, np.nan))  # the save nearest each half-decade
+    marks = sorted({int(np.nanargmin(np.abs(saved - np.log10(m))))
+                    for m in (1e-4, 3.16e-4, 1e-3, 3.16e-3, 1e-2) if t[1] <= m <= t[-1] * 1.01})
     windows = [(lo, hi) for lo, hi in ((1e-4, 1e-3), (1e-3, 1e-2))
                if hi <= t[-1] * (1 + 1e-9)]
     m = args.realizations
@@ -92,7 +98,8 @@ def table(q, results, args):
         for lo, hi in windows:
             b, se = ensemble_exponent(t_run, R, lo, hi)
             exps.append(f"{b:.3f} ± {1.96 * se:.3f}")
-        print(f"| {dt:.4g} | {cells} | {diff} | {' | '.join(exps)} | {acc:.3f} | {wall:.0f} s |")
+        print(f"| {dt:.4g} | {cells} | {diff} | {' | '.join(exps)} | {acc:.3f} | {wall:.0f} s |"
+              .replace("| nan s |", "| (kept) |"))
     print(f"\nThe change of <{q}> on halving dt, realization by realization (same path), "
           "mean ± SE:\n")
     print("| dt | " + " | ".join(f"at {t[i]:.3g}" for i in marks) + " |")

@@ -333,8 +333,8 @@ class Midpoint(Metropolis):
     with phi_s the face drift -D G grad E + kT S of the Ito drift's half S (Stratonovich
     form) and D = m(hb)/dV: an implicit midpoint step. xi_h(w) is explicit, and the move
     has the density q_h(w) = phi(xi_h(w)) |det d xi_h/dw| (G^T one to one: that of y). The
-    reverse move from y is -w, with the same hb. Newton's method (a banded Jacobian of
-    bandwidth 3 in 1D, analytic, banded LU; compiled below) finds w; the move is accepted only if
+    reverse move from y is -w, with the same hb. Newton's method (the analytic banded
+    Jacobian of bandwidth 3, the kernels above) finds w; the move is accepted only if
     Newton from y for the reverse noise returns to h, so the proposal is one to one on the
     moves it makes and the step stays exact whatever the map xi_h does at high stiffness.
     For a quadratic E, the energy and the drift cancel in the acceptance, and Crank-Nicolson

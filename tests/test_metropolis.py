@@ -142,7 +142,7 @@ def dense_midpoint_log_q(base, w, params, dt, lattice, h_fixed):
                                               (0.0, 20.0, True), (0.0, 0.0, False)])
 def test_midpoint_acceptance_is_the_dense_one(vdw, spring, ito):
     """The midpoint scheme's move solves its implicit equation, and its log acceptance ratio
-    (analytic banded Jacobian, LAPACK's dgbtrf) equals the one from dense pieces, on rough
+    (analytic banded Jacobian, the compiled banded LU) equals the one from dense pieces, on rough
     films h in [0.3, 1.5] at a stiffness where the mobility moves within a step."""
     n, dt = 13, 2e-6
     lattice = Lattice((n,), (2.0 / (n - 1),), periodic=False)

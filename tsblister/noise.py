@@ -32,41 +32,43 @@ _MASK = np.uint64(0xFFFFFFFF)
 
 def philox4x32(counter, key, rounds=10):
     """Philox4x32 on arrays: counter is 4 uint32 arrays, key 2 ints; returns 4 uint32 arrays."""
-    words = [np.ascontiguousarray(c, dtype=np.uint64).ravel()
-             for c in np.broadcast_arrays(*(np.asarray(c, dtype=np.uint64) for c in counter))]
-    out = np.empty((4, words[0].size), dtype=np.uint32)
-    _philox(words[0], words[1], words[2], words[3], np.arange(words[0].size),
-            np.uint64(int(key[0]) & 0xFFFFFFFF), np.uint64(int(key[1]) & 0xFFFFFFFF), rounds, out)
-    return tuple(out.reshape((4,) + np.broadcast_shapes(*(np.shape(c) for c in counter))))
+    words = np.broadcast_arrays(*(np.asarray(c, dtype=np.uint64) for c in counter))
+    out = np.empty((4,) + words[0].shape, dtype=np.uint32)
+    _philox_arrays(*(w.ravel() for w in words), np.uint64(int(key[0]) & 0xFFFFFFFF),
+                   np.uint64(int(key[1]) & 0xFFFFFFFF), rounds, out.reshape(4, -1))
+    return tuple(out)
 
 
 @njit(cache=True)
-def _philox(c0, c1, c2, c3, pick, k0, k1, rounds, out):
-    """The Philox rounds (integer arithmetic: exact) of counter k = (c0, c1, c2, c3)[pick]
-    for each k: pick[k] indexes each word array modulo its length; key words k0, k1."""
+def _philox(x0, x1, x2, x3, k0, k1, rounds):
+    """The Philox rounds of one counter (uint64 words holding 32 bits; integer arithmetic,
+    exact) under the key (k0, k1)."""
     m0, m1 = np.uint64(0xD2511F53), np.uint64(0xCD9E8D57)
     w0, w1, mask = np.uint64(0x9E3779B9), np.uint64(0xBB67AE85), np.uint64(0xFFFFFFFF)
-    for k in range(out.shape[1]):
-        j = pick[k]
-        x0, x1 = c0[j % c0.size], c1[j % c1.size]
-        x2, x3 = c2[j % c2.size], c3[j % c3.size]
-        a, b = k0, k1
-        for _ in range(rounds):
-            p0, p1 = m0 * x0, m1 * x2
-            x0, x1, x2, x3 = ((p1 >> np.uint64(32)) ^ x1 ^ a, p1 & mask,
-                              (p0 >> np.uint64(32)) ^ x3 ^ b, p0 & mask)
-            a, b = (a + w0) & mask, (b + w1) & mask
-        out[0, k], out[1, k], out[2, k], out[3, k] = x0, x1, x2, x3
+    for _ in range(rounds):
+        p0, p1 = m0 * x0, m1 * x2
+        x0, x1, x2, x3 = ((p1 >> np.uint64(32)) ^ x1 ^ k0, p1 & mask,
+                          (p0 >> np.uint64(32)) ^ x3 ^ k1, p0 & mask)
+        k0, k1 = (k0 + w0) & mask, (k1 + w1) & mask
+    return x0, x1, x2, x3
+
+
+@njit(cache=True)
+def _philox_arrays(c0, c1, c2, c3, k0, k1, rounds, out):
+    """_philox of every counter k = (c0[k], c1[k], c2[k], c3[k]) into out[:, k]."""
+    for k in range(c0.size):
+        out[0, k], out[1, k], out[2, k], out[3, k] = _philox(c0[k], c1[k], c2[k], c3[k], k0,
+                                                             k1, rounds)
 
 
 @njit(cache=True)
 def _counters(index, realization, step, key, out):
     """The Philox words of counters (index, step, realization) for every realization (rows)
     and index (columns) into out (4, rows, columns); step and key as two 32-bit words."""
-    low, high = np.array([step[0]]), np.array([step[1]])
-    pick = np.arange(index.size)
     for r in range(realization.size):
-        _philox(index, low, high, realization[r:r + 1], pick, key[0], key[1], 10, out[:, r])
+        for i in range(index.size):
+            words = _philox(index[i], step[0], step[1], realization[r], key[0], key[1], 10)
+            out[0, r, i], out[1, r, i], out[2, r, i], out[3, r, i] = words
 
 
 def _philox_words(seed, realization, step, index):

@@ -40,7 +40,8 @@ class WallWatch:
     instead. Called with the same numbers on every rank, so every rank acts alike."""
 
     def __init__(self, params, error, comm=None):
-        self.gap, self.fail, self.error = watched_gap(params), params["wall_action"] == "fail", error
+        self.gap, self.error = watched_gap(params), error
+        self.fail = params["wall_action"] == "fail"
         self.quiet = comm is not None and comm.rank != 0  # a warning, not a progress line
         self.said = False
 

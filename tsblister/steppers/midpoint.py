@@ -79,14 +79,28 @@ class Model:
 
 
 @njit(cache=True)
+def _gt(w, i):
+    """dx (G^T w)_i: the face values west and east of free node i, closed at the ends."""
+    west = w[i - 1] if i > 0 else 0.0
+    east = w[i] if i < w.size else 0.0
+    return west - east
+
+
+@njit(cache=True)
+def _lap(h, fixed, i):
+    """dx^2 (lap h)_i on free node i, the fixed values outside."""
+    left = h[i - 1] if i > 0 else fixed[0]
+    right = h[i + 1] if i < h.size - 1 else fixed[1]
+    return left - 2.0 * h[i] + right
+
+
+@njit(cache=True)
 def energy(h, fixed, s):
     """E = dV sum(psi^2/2 + e_adhesion(h)) on the free nodes, psi = lap h."""
     dx, vdw, spring, length = s[0], s[3], s[4], s[5]
     n, e = h.size, 0.0
     for i in range(n):
-        left = h[i - 1] if i > 0 else fixed[0]
-        right = h[i + 1] if i < n - 1 else fixed[1]
-        psi = (left - 2.0 * h[i] + right) / (dx * dx)
+        psi = _lap(h, fixed, i) / (dx * dx)
         e += 0.5 * psi * psi
         if vdw:
             e -= vdw / (6.0 * h[i] ** 2)
@@ -101,9 +115,7 @@ def _energy_gradient(h, fixed, s, psi, out):
     dx, vdw, spring, length = s[0], s[3], s[4], s[5]
     n, inv = h.size, 1.0 / (dx * dx)
     for i in range(n):
-        left = h[i - 1] if i > 0 else fixed[0]
-        right = h[i + 1] if i < n - 1 else fixed[1]
-        psi[i] = (left - 2.0 * h[i] + right) * inv
+        psi[i] = _lap(h, fixed, i) * inv
     for i in range(n):
         left = psi[i - 1] if i > 0 else 0.0
         right = psi[i + 1] if i < n - 1 else 0.0
@@ -121,9 +133,7 @@ def _noise_of(base, w, fixed, s, flags, hb, eg, psi, x, parts):
     n, inv = base.size, 1.0 / dx
     positive = True
     for i in range(n):
-        west = w[i - 1] if i > 0 else 0.0
-        east = w[i] if i < n - 1 else 0.0
-        hb[i] = base[i] + 0.5 * (west - east) * inv
+        hb[i] = base[i] + 0.5 * _gt(w, i) * inv
         positive &= hb[i] > 0.0
     if not positive:
         return False
@@ -204,9 +214,7 @@ def newton(base, target, w, fixed, s, flags, band, steps, tol, hb, eg, psi, x, p
         lu_solve(ab, piv, step, KL)
         room = 1.0
         for i in range(n):
-            west = step[i - 1] if i > 0 else 0.0
-            east = step[i] if i < n - 1 else 0.0
-            fall = 0.5 * (west - east) / s[0]  # hb falls by G^T step / 2
+            fall = 0.5 * _gt(step, i) / s[0]  # hb falls by G^T step / 2
             if fall > 0.0 and 0.9 * hb[i] / fall < room:
                 room = 0.9 * hb[i] / fall
         for f in range(F):
@@ -236,9 +244,7 @@ def steps(h, E, xi, log_u, fixed, s, flags, band, newton_steps, newton_tol, retu
             continue
         ok = True
         for i in range(n):
-            west = w[i - 1] if i > 0 else 0.0
-            east = w[i] if i < n - 1 else 0.0
-            y[i] = base[i] + (west - east) / s[0]
+            y[i] = base[i] + _gt(w, i) / s[0]
             ok = ok and y[i] > 0.0
         if not ok:
             continue
@@ -312,9 +318,7 @@ def log_ratios(base, E_base, w, fixed, s, flags, band, newton_steps, newton_tol,
     for k in range(B):
         _noise_of(base[k], w[k], fixed, s, flags, hb, eg, psi, x_f, parts)
         for i in range(n):
-            west = w[k, i - 1] if i > 0 else 0.0
-            east = w[k, i] if i < n - 1 else 0.0
-            y[i] = base[k, i] + (west - east) / s[0]
+            y[i] = base[k, i] + _gt(w[k], i) / s[0]
         out[k], E_y[k] = log_ratio(base[k], E_base[k], w[k], y, x_f, fixed, s, flags, band,
                                    newton_steps, newton_tol, return_tol, hb, eg, psi, x_r, x,
                                    parts, ab, piv, step, back)

@@ -24,9 +24,10 @@ def main(argv):
     from petsc4py import PETSc
 
     from tsblister.options import read_petsc_options
-    from tsblister.simulation import Simulation
+    from tsblister.run import integrate
+    from tsblister.steppers.ts import TSStepper
 
-    sim = Simulation(PETSc.COMM_WORLD, read_petsc_options(PETSc.Options()))
+    sim = TSStepper(PETSc.COMM_WORLD, read_petsc_options(PETSc.Options()))
     ts = sim.ts
     mark = {}
 
@@ -37,7 +38,7 @@ def main(argv):
 
     ts.setMonitor(monitor)
     start = time.perf_counter()
-    tracker = sim.run(0, progress=False)
+    tracker = integrate(sim, 0)
     end = time.perf_counter()
     steps = ts.getStepNumber() - warm
     comm = MPI.COMM_WORLD

@@ -2,7 +2,7 @@
 
 The Metropolis scheme runs as in the test; the TS schemes (-blister_noise_scheme implicit,
 Crank-Nicolson with the frozen face noise; explicit, the post-step increment) run the same
-flat periodic film through tsblister.simulation, one realization after another, each
+flat periodic film through tsblister.steppers.ts, one realization after another, each
 started from its own exact Gibbs sample. Prints per case the worst |z| of S(k) and of the
 fractions below the 1%, 10% and 50% quantiles, S/exact of the longest wave, and the time.
 

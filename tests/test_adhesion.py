@@ -6,7 +6,7 @@ from petsc4py import PETSc
 
 from tsblister.grid import H
 from tsblister.options import read_options
-from tsblister.simulation import Simulation
+from tsblister.steppers.ts import TSStepper
 from tsblister.theory import discrete_laplacian_symbol
 
 
@@ -17,7 +17,7 @@ def periodic_film(petsc_options, n, h0, amplitude, dt, steps, shape=None, **para
     values = {"dim": 1, "bc": "periodic", "ic": "flat", "h0": h0, "dt": dt,
               "t_end": steps * dt, "nsave": 1, "save": "linear", "quiet": 1,
               "newton_htol": 1e-14, **params}
-    sim = Simulation(PETSc.COMM_WORLD, read_options({f"blister_{k}": str(v)
+    sim = TSStepper(PETSc.COMM_WORLD, read_options({f"blister_{k}": str(v)
                                                      for k, v in values.items()}))
     x = sim.grid.coordinates[0]
     U = sim.problem.initial_state()

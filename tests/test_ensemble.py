@@ -37,7 +37,10 @@ def test_ensemble_rows_equal_single_runs(tmp_path):
         one = run(tmp_path, f"one{k}", "-blister_realizations", 1, "-blister_realization_first", k)
         np.testing.assert_array_equal(one["diagnostics/R"][:], e["R"][k])
         np.testing.assert_array_equal(one["diagnostics/H"][:], e["H"][k])
+        for name in ("limited_faces", "snes_failures", "step_rejections"):
+            np.testing.assert_array_equal(one[f"interventions/{name}"][:], e[name][k], name)
     assert np.abs(e["R"][0] - e["R"][1]).max() > 0
+    assert e["snes_failures"][0, -1] > 0  # counts that a later member must not inherit
 
 
 def test_n8_conserves_mass_and_stays_positive_over_thousands_of_steps(tmp_path):

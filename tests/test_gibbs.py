@@ -19,7 +19,8 @@ from tsblister.lattice import Lattice
 from tsblister.steppers.metropolis import Metropolis
 from tsblister.steppers.midpoint import Midpoint
 from tsblister.options import read_options
-from tsblister.simulation import Simulation
+from tsblister.run import integrate
+from tsblister.steppers.ts import TSStepper
 from tsblister.theory import (gibbs_comparison, gibbs_samples, gibbs_structure_function,
                               pinned_gibbs_comparison, pinned_gibbs_modes, pinned_gibbs_samples)
 
@@ -138,7 +139,7 @@ def test_midpoint_samples_the_exact_pinned_gibbs_measure(nodes, rms, dt, chains,
 
 
 def simulate_ts(scheme, shape, N, dt, start, steps, every, bc="periodic"):
-    """Films [realizations, times, ...] of a TS noise scheme through Simulation, one
+    """Films [realizations, times, ...] of a TS noise scheme through TSStepper, one
     realization (its own stream) after another, each started from its film of `start`
     ([realizations, ...], the whole grid), every `every` steps."""
     opts = PETSc.Options()
@@ -150,12 +151,12 @@ def simulate_ts(scheme, shape, N, dt, start, steps, every, bc="periodic"):
               "noise_scheme": scheme, "t_end": steps * dt, "save": "linear",
               "nsave": steps // every, "quiet": 1, "seed": PARAMS["seed"]}
     try:
-        sim = Simulation(PETSc.COMM_SELF, read_options({f"blister_{k}": str(v)
+        sim = TSStepper(PETSc.COMM_SELF, read_options({f"blister_{k}": str(v)
                                                          for k, v in values.items()}))
         films, refined = [], 0
         for k, film in enumerate(start):
             sim.problem.initial_height = lambda film=film: film.copy()
-            tracker = sim.run(k, progress=False)
+            tracker = integrate(sim, k)
             films.append(np.array(tracker.snapshots["h"][1:]))
             refined += tracker.rows["snes_failures"][-1]
     finally:

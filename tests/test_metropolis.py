@@ -14,7 +14,7 @@ from tsblister.steppers.midpoint import Midpoint
 from tsblister.model import flux_divergence, ito_drift
 from tsblister.noise import face_normals
 from tsblister.options import read_options
-from tsblister.simulation import Simulation
+from tsblister.steppers.ts import TSStepper
 
 N8 = ["-options_file", ROOT / "options/n8.opts", "-da_grid_x", 41, "-blister_quiet",
       "-blister_nsave", 6, "-blister_save", "linear"]
@@ -29,7 +29,7 @@ def test_drift_is_the_model_residual(petsc_options, dim, bc, spring):
     petsc_options(da_grid_x=n, da_grid_y=n)
     values = {"dim": dim, "bc": bc, "N": 3.0, "spring": spring, "quiet": 1}
     params = read_options({f"blister_{k}": str(v) for k, v in values.items()})
-    sim = Simulation(PETSc.COMM_SELF, params)
+    sim = TSStepper(PETSc.COMM_SELF, params)
     grid, model = sim.grid, sim.problem
     U = model.initial_state()
     u = grid.owned(U, readonly=False)

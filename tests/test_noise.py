@@ -6,7 +6,8 @@ from petsc4py import PETSc
 
 from tsblister.noise import philox4x32, standard_normals
 from tsblister.options import read_options
-from tsblister.simulation import Simulation
+from tsblister.run import integrate
+from tsblister.steppers.ts import TSStepper
 from tsblister.theory import (discrete_laplacian_symbol, independent_modes,
                               measured_structure_function, structure_function)
 
@@ -38,7 +39,7 @@ def simulation(petsc_options, dim, n, **params):
     petsc_options(da_grid_x=n, da_grid_y=n, ts_type="theta",
                   ts_theta_theta=params.pop("theta", 0.5))
     values = {"blister_dim": dim, "blister_quiet": 1, **{f"blister_{k}": v for k, v in params.items()}}
-    return Simulation(PETSc.COMM_WORLD, read_options({k: str(v) for k, v in values.items()}))
+    return TSStepper(PETSc.COMM_WORLD, read_options({k: str(v) for k, v in values.items()}))
 
 
 SPECTRUM_CASES = [
@@ -57,7 +58,7 @@ def test_structure_function_matches_linear_theory(petsc_options, dim, n, scheme,
     sim = simulation(petsc_options, dim, n, theta=theta, bc="periodic", ic="flat", h0=h0, N=N,
                      noise_scheme=scheme, dt=dt, t_end=steps * dt, nsave=1, save="linear",
                      seed=2026)
-    fields = [sim.run(r, progress=False).snapshots["h"][-1] for r in range(M)]
+    fields = [integrate(sim, r).snapshots["h"][-1] for r in range(M)]
     spacing = sim.grid.spacing
     S = measured_structure_function(fields, spacing)  # [M, (ny,) nx]
     k = np.meshgrid(*[2 * np.pi * np.fft.fftfreq(nk, d) for nk, d in zip(sim.grid.sizes, spacing)],
@@ -113,7 +114,7 @@ def test_integrator_keeps_the_post_step_increment(petsc_options, theta):
                   seed=5, newton_htol=1e-13)
     petsc_options(ts_adapt_type="none", ts_theta_endpoint=1)  # the noisy run's defaults
     noisy = simulation(petsc_options, 1, 41, t_end=2 * dt, **common)
-    tracker = noisy.run(0, progress=False)
+    tracker = integrate(noisy, 0)
     h_run = [np.asarray(h) for h in tracker.snapshots["h"][1:]]
     assert noisy.ts.getStepNumber() == 2 and tracker.rows["snes_failures"][-1] == 0
     hand = simulation(petsc_options, 1, 41, t_end=2 * dt, **common)  # hooks off in _one_step

@@ -141,21 +141,22 @@ def test_noisy_default_stack_gives_the_lu_steps(tmp_path, ranks):
 
 def test_a_second_simulation_does_not_inherit_the_first_ones_stack(petsc_options):
     """The 2D default stack (GMRES, lagged LU) is put in the options database only while its
-    TS reads it: a 1D Simulation made afterwards in the same process gets the 1D default
+    TS reads it: a 1D TSStepper made afterwards in the same process gets the 1D default
     (PREONLY + LU), and nothing of the 2D stack is left in the database."""
     from petsc4py import PETSc
 
     from tsblister.options import read_options
-    from tsblister.simulation import Simulation
+    from tsblister.run import integrate
+    from tsblister.steppers.ts import TSStepper
 
     petsc_options(da_grid_x=9, da_grid_y=9)
-    two = Simulation(PETSc.COMM_SELF, read_options({"blister_dim": "2", "blister_t_end": "1e-9",
+    two = TSStepper(PETSc.COMM_SELF, read_options({"blister_dim": "2", "blister_t_end": "1e-9",
                                                     "blister_quiet": "1"}))
     assert two.ts.getSNES().getKSP().getType() == "gmres"
-    two.run(progress=False)
+    integrate(two)
     assert not PETSc.Options().hasName("ksp_type")
     assert not PETSc.Options().hasName("snes_lag_preconditioner")
-    one = Simulation(PETSc.COMM_SELF, read_options({"blister_dim": "1", "blister_quiet": "1"}))
+    one = TSStepper(PETSc.COMM_SELF, read_options({"blister_dim": "1", "blister_quiet": "1"}))
     ksp = one.ts.getSNES().getKSP()
     assert ksp.getType() == "preonly" and ksp.getPC().getType() == "lu"
 
@@ -186,19 +187,20 @@ def test_the_kept_preconditioner_is_rebuilt_after_slow_solves_only(petsc_options
     from petsc4py import PETSc
 
     from tsblister.options import read_options
-    from tsblister.simulation import Simulation
+    from tsblister.run import integrate
+    from tsblister.steppers.ts import TSStepper
     from tsblister.steppers.ts import REBUILD_ITS
 
     petsc_options(da_grid_x=17, da_grid_y=17)
     noise = NOISY_2D + ["-blister_dt", 1e-9, "-blister_t_end", 3e-8]
-    sim = Simulation(PETSc.COMM_SELF, read_options({
+    sim = TSStepper(PETSc.COMM_SELF, read_options({
         "blister_dim": "2", "blister_t_end": "1e-6", "blister_quiet": "1",
         **({k[1:]: str(v) for k, v in zip(noise[::2], noise[1::2])} if noisy else {})}))
     assert sim.ts.getSNES().getKSP().getPC().getType() == ("ilu" if noisy else "lu")
     jac = sim.ts.getIJacobian()[2][0]
     its = []
     sim.ts.getSNES().getKSP().setMonitor(lambda ksp, it, rnorm: its.append(it) if it else None)
-    sim.run(progress=False)
+    integrate(sim)
     newton = sim.ts.getSNESIterations()
     assert sim.ts.getStepNumber() > 10 and 0 < jac.refreshed < newton / 2
     assert sim.ts.getKSPIterations() <= (REBUILD_ITS + 1) * newton
@@ -233,13 +235,14 @@ def newton_run(petsc_options, kappa, **params):
     from petsc4py import PETSc
 
     from tsblister.options import read_options
-    from tsblister.simulation import Simulation
+    from tsblister.run import integrate
+    from tsblister.steppers.ts import TSStepper
 
     petsc_options(da_grid_x=101)
-    sim = Simulation(PETSc.COMM_SELF, read_options({
+    sim = TSStepper(PETSc.COMM_SELF, read_options({
         "blister_quiet": "1", "blister_newton_kappa": str(kappa),
         **{f"blister_{k}": str(v) for k, v in params.items()}}))
-    sim.run(progress=False)
+    integrate(sim)
     h = sim.ts.getSolution().getArray().reshape(-1, 3)[:, 0].copy()
     assembled = sim.ts.getIJacobian()[2][0].assembled
     return h, sim.ts.getSNESIterations(), sim.ts.getStepNumber(), assembled

@@ -1,4 +1,5 @@
-"""`python -m tsblister`: options -> problem -> TS -> trackers -> diagnostics -> file.
+"""`python -m tsblister`: options -> stepper (problem, TS or batch) -> run (schedule,
+diagnostics, checkpoints) -> file.
 
 Exit status (also in -help and the README): 0 finished (or -help, or stopped at
 -blister_stop_at); 2 bad input (one line naming the option or file, nothing written); 3
@@ -10,7 +11,6 @@ written so far.
 import sys
 
 SIGNALLED, CANNOT_GO_ON = 3, 4
-BATCHED = ("metropolis", "midpoint")  # noise schemes run by batch.py, without a TS
 
 
 def _say(rank, text, stream=sys.stderr):
@@ -77,20 +77,26 @@ def main(argv):
 def _run(PETSc, params, rank):
     from . import __version__
     from . import checkpoint
-    from .ensemble import run_ensemble
     from .options import InputError, help_text
     from .output import Output, replay
-    from .simulation import Simulation, catch_signals
+    from .run import Run
+    from .schedule import catch_signals
+    from .steppers import BATCHED, make_stepper
 
     comm = PETSc.COMM_WORLD
-    wants_help = PETSc.Options().hasName("help")
-    if wants_help:
+    if PETSc.Options().hasName("help"):
+        from .steppers.ts import TSStepper
+
         _say(rank, help_text(), sys.stdout)
-    if params["N"] > 0 and params["noise_scheme"] in BATCHED and not wants_help:
-        return _run_batched(PETSc, params, rank)
-    world, sim_comm = None, comm
+        TSStepper(comm, params)  # PETSc's help of the TS, SNES, KSP and PC options follows
+        return 0
+    world, group_comm, group = None, comm, (0, 1)
     groups = params["ensemble_groups"]
     if groups > 1:
+        if params["N"] > 0 and params["noise_scheme"] in BATCHED:
+            raise InputError(f"-blister_ensemble_groups: the {params['noise_scheme']} scheme "
+                             "shares the members out over the ranks itself; use "
+                             "-blister_ensemble_groups 1")
         if comm.getSize() % groups:
             raise InputError(f"-blister_ensemble_groups: {groups} does not divide the "
                              f"{comm.getSize()} ranks")
@@ -98,32 +104,27 @@ def _run(PETSc, params, rank):
             raise InputError("-blister_ensemble_groups: checkpoints and restarts need a single "
                              "group (-blister_ensemble_groups 1)")
         world = comm.tompi4py()
-        sim_comm = PETSc.Comm(world.Split(rank // (comm.getSize() // groups), rank))
-    sim = Simulation(sim_comm, params)
-    if wants_help:
-        return 0
+        color = rank // (comm.getSize() // groups)
+        group_comm, group = PETSc.Comm(world.Split(color, rank)), (color, groups)
+    stepper = make_stepper(group_comm, params, group)
     resume = None
     if params["restart"]:
-        resume = checkpoint.read(params["restart"], sim)
-
+        resume = checkpoint.read(params["restart"], stepper, params)
     options_text = _options_text(PETSc)
-    metadata = _metadata(PETSc, params, options_text)
-    output = Output(params["output"], sim.grid, params, metadata, writer=rank == 0,
+    output = Output(params["output"], stepper.grid, params,
+                    _metadata(PETSc, params, options_text), writer=rank == 0,
                     restarts=0 if resume is None else resume["restarts"] + 1,
-                    replay=None if resume is None else replay(
-                        params, resume["runs"], resume["tracker"]["rows"],
-                        resume["tracker"]["snapshots"]))
+                    replay=None if resume is None else replay(params, resume))
     if not params["quiet"]:
-        g = sim.grid
-        sizes = "x".join(str(n) for n in g.sizes)
-        start = "" if resume is None else f" restart=t:{resume['t']:.6e}"
-        _say(rank, f"tsblister {__version__}: {g.dim}D {sizes} nodes dx={g.spacing[0]:.4g} "
-                   f"bc={params['bc']} mobility={params['mobility']} N={params['N']:g} "
-                   f"ts={sim.ts.getType()} realizations={params['realizations']} "
+        g = stepper.grid
+        start = "" if resume is None else f" restart=t:{resume['part']['attrs']['t']:.6e}"
+        _say(rank, f"tsblister {__version__}: {g.dim}D {'x'.join(map(str, g.sizes))} nodes "
+                   f"dx={g.spacing[0]:.4g} bc={params['bc']} N={params['N']:g} "
+                   f"{stepper.describe()} realizations={params['realizations']} "
                    f"ranks={comm.getSize()} output={params['output'] or '-'}{start}", sys.stdout)
     catch_signals()
-    return _finish(rank, params, output,
-                   lambda: run_ensemble(sim, output, params, options_text, resume, world))
+    run = Run(stepper, params, output, options_text, world, resume)
+    return _finish(rank, params, output, run.execute)
 
 
 def _metadata(PETSc, params, options_text):
@@ -141,42 +142,9 @@ def _metadata(PETSc, params, options_text):
     }
 
 
-def _run_batched(PETSc, params, rank):
-    """Noisy runs of the Metropolis schemes: batched members (batch.py), no TS."""
-    from . import __version__
-    from .batch import BatchEnsemble
-    from .options import InputError
-    from .output import Output
-    from .simulation import catch_signals
-
-    if params["ensemble_groups"] > 1:
-        raise InputError(f"-blister_ensemble_groups: the {params['noise_scheme']} scheme shares "
-                         "the members out over the ranks itself; use -blister_ensemble_groups 1")
-    ens = BatchEnsemble(PETSc.COMM_WORLD, params)
-    resume = None
-    if params["restart"]:
-        resume = ens.read(params["restart"])
-    options_text = _options_text(PETSc)
-    output = Output(params["output"], ens.grid, params, _metadata(PETSc, params, options_text),
-                    writer=rank == 0,
-                    restarts=0 if resume is None else resume["restarts"] + 1,
-                    replay=None if resume is None else ens.replay(resume))
-    if not params["quiet"]:
-        g = ens.grid
-        _say(rank, f"tsblister {__version__}: {g.dim}D {'x'.join(map(str, g.sizes))} nodes "
-                   f"dx={g.spacing[0]:.4g} bc={params['bc']} N={params['N']:g} "
-                   f"scheme={params['noise_scheme']} dt={params['dt']:g} (level {ens.level}) "
-                   f"realizations={params['realizations']} batch={params['batch']} "
-                   f"ranks={PETSc.COMM_WORLD.getSize()} output={params['output'] or '-'}",
-             sys.stdout)
-    catch_signals()
-    return _finish(rank, params, output,
-                   lambda: ens.run(output, options_text, resume, progress=not params["quiet"]))
-
-
 def _finish(rank, params, output, work):
     """Run `work`; close the output with its status; the exit status."""
-    from .simulation import Interrupted, RunStopped
+    from .run import Interrupted, RunStopped
 
     try:
         work()

@@ -1,25 +1,33 @@
-"""Checkpoints: everything needed to continue a run exactly, written atomically.
+"""Checkpoints: everything needed to continue a run exactly, one format for every stepper,
+written atomically.
 
-A checkpoint (HDF5, written by rank 0 after gathering; memory bound on rank 0: one copy of
-the three fields, 24 bytes a node, plus the rows kept so far) holds
+A checkpoint (HDF5, written by rank 0 of the stepper's ranks after gathering) holds
 
-  /state/U           h, psi, p in natural order, [ny,] nx, 3
-  attributes         t, step, the next dt, the realization, the intervention counts,
-                     versions, the options
+  attributes         the stepper's kind, the round, t, step, versions, the options, the
+                     rank count, restarts (how many restarts the run had: a restart
+                     rebuilds the output from this file, output.Output, never from the
+                     output a killed run left)
   /identity          the parameters that must not change across a restart (grid, model,
                      noise, save schedule); a mismatch is refused, naming the first one
-  /tracker           the current realization's rows and snapshots so far, the next save
-  /ensemble_state    the rows and snapshots of the realizations already done
-  restarts           how many restarts the run had: a restart rebuilds the output from
-                     this file (output.Output), never from the output a killed run left
+  /partNNNNN         one part per reporting rank (a TS run: one, its member gathered to
+                     rank 0; a batched run: one a rank, its own members):
+    realizations     the round's members
+    rows/NAME        [saves so far, members(, 2)], the driver's rows; attribute next: the
+                     next save
+    snapshot_t, snapshot_h   [ns], [members, ns, [ny,] nx]
+    state/NAME       the stepper's arrays (TS: U, h psi p in natural order; batched: h
+                     on the free nodes, the rejection counts), with its scalars as
+                     attributes (t, step, dt, the intervention counts)
+  /ensemble_state    the records of the realizations already done
 
 It is written to FILE.tmp, sealed with the SHA-256 of its contents in its first 512 bytes (an
 HDF5 user block), fsynced and renamed over FILE, so that a crash at any moment leaves the
 previous checkpoint intact and a changed byte anywhere is refused. It is read with h5py only
-(no pickle, no eval). With noise it is written at a noise-interval boundary, where the theta
-step's state is U alone; deterministic runs restart the stepper's history at every multiple
-of -blister_checkpoint_steps, written or not (the run that reads it restarts there as well),
-so a continued run repeats the uninterrupted one bit for bit on the same rank count.
+(no pickle, no eval). It is written where the stepper's state is its arrays alone: with
+noise at a noise-interval boundary; deterministic TS runs restart the stepper's history at
+every multiple of -blister_checkpoint_steps, written or not (the run that reads it
+restarts there as well), so a continued run repeats the uninterrupted one bit for bit on
+the same rank count (a TS run may restart on another, to solver tolerance).
 """
 
 import hashlib
@@ -27,12 +35,13 @@ import os
 
 import h5py
 import numpy as np
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import __version__
 from .options import OPTIONS, InputError
 
-FORMAT = "tsblister-checkpoint-1"
+FORMAT = "tsblister-checkpoint-2"
 IDENTITY = tuple(o.name for o in OPTIONS if o.role in ("model", "stream", "schedule"))
 STEP = tuple(o.name for o in OPTIONS if o.role == "step")
 HISTORY = tuple(o.name for o in OPTIONS if o.role == "history")
@@ -47,20 +56,21 @@ def identity(params, grid):
 
 
 def write_runs(group, runs):
-    """The finished realizations (rows and snapshots) into an HDF5 group."""
+    """The finished realizations (run.Record: rows and snapshots) into an HDF5 group."""
     for i, run in enumerate(runs):
         g = group.create_group(f"{i:06d}")
-        g.attrs["realization"] = run["realization"]
-        _write_dict(g.create_group("rows"), run["rows"])
-        g["snapshot_t"] = np.asarray(run["snapshots"]["t"], dtype=float)
-        g["snapshot_h"] = np.asarray(run["snapshots"]["h"], dtype=float)
+        g.attrs["realization"] = run.realization
+        _write_dict(g.create_group("rows"), run.rows)
+        g["snapshot_t"] = np.asarray(run.snapshots["t"], dtype=float)
+        g["snapshot_h"] = np.asarray(run.snapshots["h"], dtype=float)
 
 
 def read_runs(group):
-    return [{"realization": int(group[name].attrs["realization"]),
-             "rows": _read_dict(group[name]["rows"]),
-             "snapshots": {"t": list(group[name]["snapshot_t"][()]),
-                           "h": list(group[name]["snapshot_h"][()])}}
+    from .run import Record
+
+    return [Record(int(group[name].attrs["realization"]), _read_dict(group[name]["rows"]),
+                   {"t": list(group[name]["snapshot_t"][()]),
+                    "h": list(group[name]["snapshot_h"][()])})
             for name in sorted(group)]
 
 
@@ -149,98 +159,120 @@ def _petsc_version():
 
 def _write_dict(group, rows):
     for key, value in rows.items():
-        group[key] = np.asarray(value, dtype=float)
-
-
-def write(path, sim, ts, tracker, runs, restarts, options_text):
-    """Collective: gather the state and write the checkpoint atomically on rank 0."""
-    U = sim.grid.natural_gather(ts.getSolution())
-    counters = sim.counters()
-    if sim.grid.da.comm.getRank() != 0:
-        return
-    tmp = path + ".tmp"
-    with create(tmp) as f:
-        f.attrs["format"] = FORMAT
-        f.attrs["tsblister_version"] = __version__
-        f.attrs["petsc_version"] = _petsc_version()
-        f.attrs["t"] = ts.getTime()
-        f.attrs["step"] = ts.getStepNumber()
-        f.attrs["dt"] = ts.getTimeStep()
-        f.attrs["realization"] = sim.realization
-        f.attrs["options"] = options_text
-        f.attrs["restarts"] = restarts
-        for key, value in counters.items():
-            f.attrs[f"count_{key}"] = value
-        ident = f.create_group("identity")
-        for key, value in identity(sim.params, sim.grid).items():
-            ident.attrs[key] = value
-        f["state/U"] = U
-        tr = f.create_group("tracker")
-        tr.attrs["next"] = tracker.next
-        _write_dict(tr.create_group("rows"), tracker.arrays())
-        tr["snapshot_t"] = np.asarray(tracker.snapshots["t"], dtype=float)
-        tr["snapshot_h"] = np.asarray(tracker.snapshots["h"], dtype=float).reshape(
-            (-1,) + U.shape[:-1])
-        write_runs(f.create_group("ensemble_state"), runs)
-    seal_and_replace(tmp, path)
+        group[key] = np.asarray(value)
 
 
 def _read_dict(group):
     return {key: group[key][()] for key in group}
 
 
-def read(path, sim):
-    """Read and check a checkpoint on rank 0; InputError names what is wrong. Only rank 0
-    keeps the fields and the snapshots (scatter_state hands each rank its part of U; the
-    other ranks never hold snapshots): the others get the scalars and rows alone."""
-    comm = sim.grid.da.comm.tompi4py()
+def write(path, run):
+    """Collective over the stepper's ranks: gather the parts of the round (run.Run) and
+    write the checkpoint atomically on rank 0."""
+    s = run.stepper
+    state = s.state()
+    part = None
+    if run.reports and state is not None:
+        field = tuple(reversed(s.grid.sizes))
+        times = run.snaps[0]["t"] if run.snaps else []
+        part = dict(state, realizations=np.array(run.members, dtype=int), next=run.next,
+                    rows={key: np.array(v) for key, v in run.rows.items()},
+                    snapshot_t=np.asarray(times, dtype=float),
+                    snapshot_h=np.asarray([kept["h"] for kept in run.snaps], dtype=float)
+                    .reshape((len(run.snaps), len(times)) + field))
+    parts = s.comm.gather(part, root=0)
+    if s.comm.rank != 0:
+        return
+    tmp = path + ".tmp"
+    with create(tmp) as f:
+        f.attrs.update(format=FORMAT, tsblister_version=__version__,
+                       petsc_version=_petsc_version(), stepper=s.kind, round=run.k, t=s.time,
+                       step=s.step, options=run.options_text, restarts=run.restarts,
+                       ranks=s.comm.size)
+        ident = f.create_group("identity")
+        for key, value in identity(run.params, s.grid).items():
+            ident.attrs[key] = value
+        for i, part in enumerate(p for p in parts if p is not None):
+            g = f.create_group(f"part{i:05d}")
+            g.attrs.update(part["attrs"])
+            g.attrs["next"] = part["next"]
+            g["realizations"] = part["realizations"]
+            _write_dict(g.create_group("state"), part["arrays"])
+            _write_dict(g.create_group("rows"), part["rows"])
+            g["snapshot_t"], g["snapshot_h"] = part["snapshot_t"], part["snapshot_h"]
+        write_runs(f.create_group("ensemble_state"), run.runs)
+    seal_and_replace(tmp, path)
+
+
+def read(path, stepper, params):
+    """Read and check a checkpoint on rank 0 of the stepper's ranks; InputError names what
+    is wrong. Each rank gets its part: a shared stepper's (TS) goes whole to rank 0 and
+    as its scalars alone to the others (scatter_state hands them their share of U); a
+    batched stepper's parts go one to a rank. The records done stay on rank 0, which alone
+    writes them. Returns {"round", "restarts", "part", "runs"}."""
+    comm = stepper.comm
     state, error = None, None
     if comm.rank == 0:
         try:
-            state = _read(path, sim)
+            state = _read(path, stepper, params)
         except InputError as err:
             error = str(err)
     error = comm.bcast(error, root=0)
     if error:
         raise InputError(error)
-    lean = None if state is None else dict(
-        state, U=None, tracker=_without_fields(state["tracker"]),
-        runs=[_without_fields(run) for run in state["runs"]])
-    lean = comm.bcast(lean, root=0)
-    return state if comm.rank == 0 else lean
+    if stepper.shared:
+        lean = None if state is None else {k: state["parts"][0][k]
+                                           for k in ("attrs", "realizations")}
+        lean = comm.bcast(lean, root=0)
+        part = state["parts"][0] if comm.rank == 0 else dict(lean, arrays={})
+    else:
+        part = comm.scatter(state["parts"] if state else None, root=0)
+    head = comm.bcast(None if state is None else {k: state[k] for k in ("round", "restarts")},
+                      root=0)
+    rounds = stepper.rounds()
+    mine = head["round"] < len(rounds) and \
+        np.array_equal(rounds[head["round"]], part["realizations"])
+    if not comm.allreduce(mine, op=MPI.LAND):
+        raise InputError(f"-blister_restart: '{path}': written with another share of the "
+                         f"members over the ranks; restart as it was run")
+    return dict(head, part=part, runs=state["runs"] if state is not None else [])
 
 
-def _without_fields(part):
-    """A tracker state or finished run as a rank other than 0 holds it: no snapshot fields."""
-    snaps = part["snapshots"]
-    return dict(part, snapshots={"t": list(snaps["t"]), "h": [None] * len(snaps["h"])})
-
-
-def _read(path, sim):
+def _read(path, stepper, params):
     where = f"-blister_restart: '{path}'"
     f = open_checkpoint(path, FORMAT, (("petsc_version", _petsc_version()),))
     with f:
         try:
-            check_identity(f, identity(sim.params, sim.grid), where)
-            U = f["state/U"][()]
-            tr = f["tracker"]
-            tracker = {"next": int(tr.attrs["next"]), "rows": _read_dict(tr["rows"]),
-                       "snapshots": {"t": list(tr["snapshot_t"][()]),
-                                     "h": list(tr["snapshot_h"][()])}}
-            runs = read_runs(f["ensemble_state"])
-            return {"t": float(f.attrs["t"]), "step": int(f.attrs["step"]),
-                    "dt": float(f.attrs["dt"]), "realization": int(f.attrs["realization"]),
-                    "restarts": int(f.attrs["restarts"]),
-                    "counters": {k[len("count_"):]: int(v) for k, v in f.attrs.items()
-                                 if k.startswith("count_")},
-                    "U": U, "tracker": tracker, "runs": runs}
+            check_identity(f, identity(params, stepper.grid), where)
+            if f.attrs["stepper"] != stepper.kind:
+                raise InputError(f"{where}: written by the {f.attrs['stepper']} stepper, this "
+                                 f"run's is {stepper.kind}")
+            ranks = int(f.attrs["ranks"])
+            if not stepper.shared and ranks != stepper.comm.size:
+                raise InputError(f"{where}: written on {ranks} ranks, this run has "
+                                 f"{stepper.comm.size}; restart on as many")
+            parts = []
+            for name in sorted(k for k in f if k.startswith("part")):
+                g = f[name]
+                members = g["realizations"][()]
+                times, kept = list(g["snapshot_t"][()]), g["snapshot_h"][()]
+                attrs = dict(g.attrs)
+                parts.append({"attrs": attrs, "next": int(attrs["next"]),
+                              "realizations": members, "arrays": _read_dict(g["state"]),
+                              "rows": {key: list(g["rows"][key][()]) for key in g["rows"]},
+                              "snapshots": [{"t": list(times), "h": list(kept[i])}
+                                            for i in range(len(members))]})
+            if len(parts) != (1 if stepper.shared else ranks):
+                raise InputError(f"{where}: truncated or corrupt ({len(parts)} parts)")
+            return {"round": int(f.attrs["round"]), "restarts": int(f.attrs["restarts"]),
+                    "parts": parts, "runs": read_runs(f["ensemble_state"])}
         except (KeyError, OSError, ValueError, TypeError, IndexError) as err:
             raise InputError(f"{where}: truncated or corrupt ({err})") from None
 
 
-def scatter_state(sim, U_natural, U):
-    """Put the natural-ordered fields of rank 0 into the global Vec U."""
-    da = sim.grid.da
+def scatter_state(grid, U_natural, U):
+    """Put the natural-ordered fields of rank 0 into the global Vec U (collective)."""
+    da = grid.da
     nat = da.createNaturalVec()
     scatter, seq = PETSc.Scatter.toZero(nat)
     if da.comm.getRank() == 0:

@@ -2,7 +2,7 @@
 
 `Diagnostics` works on heights shaped (members, [ny,] nx) in natural order (x fastest): a
 batched stepper hands it its batch, a TS run gathers its one member to rank 0 first
-(`SaveTracker`), so the numbers do not depend on the rank count or the stepper.
+(run.Run), so the numbers do not depend on the rank count or the stepper.
 
 The blister region (physics notes: the domain moment of (h - eps)_+ counts the rough
 precursor film, weighted by x^2, and so measures the box):
@@ -31,6 +31,8 @@ Per member, with b = (h - eps)_+ and trapezoidal weights w:
 
 For the self-similar profiles R is the front position divided by sqrt(7) (1D) or 2 (2D).
 """
+
+import sys
 
 import numpy as np
 from scipy import ndimage
@@ -196,3 +198,39 @@ class Diagnostics:
 
         width = crossing(right, right + 1) - crossing(left, left - 1)
         return np.where(any_, 0.5 * width, 0.0)
+
+
+class WallWatch:
+    """Says once, in one line, when the blister region of a realization first comes within
+    -blister_wall_gap of the boundary; with -blister_wall_action fail it raises `error`
+    instead. Called with the same numbers on every rank, so every rank acts alike."""
+
+    def __init__(self, params, error, comm=None):
+        self.gap, self.error = watched_gap(params), error
+        self.fail = params["wall_action"] == "fail"
+        self.quiet = comm is not None and comm.rank != 0  # a warning, not a progress line
+        self.said = False
+
+    def __call__(self, t, realizations, gaps):
+        gaps = np.asarray(gaps, dtype=float)
+        close = np.flatnonzero(gaps < self.gap)
+        if self.said or not self.gap or not close.size:
+            return
+        k = close[np.argmin(gaps[close])]
+        text = wall_message(t, realizations[k], gaps[k], self.gap)
+        if self.fail:
+            raise self.error(f"{text} (-blister_wall_action fail)")
+        self.said = True
+        if not self.quiet:
+            print(f"tsblister: warning: {text}", file=sys.stderr, flush=True)
+
+
+def watched_gap(params):
+    """-blister_wall_gap, or 0 (not watched) for a flat film, which has no blister."""
+    return 0.0 if params["ic"] == "flat" else params["wall_gap"]
+
+
+def wall_message(t, realization, gap, limit):
+    return (f"the blister region of realization {int(realization)} came within {gap:.4g} of "
+            f"the boundary at t={t:.4e} (-blister_wall_gap {limit:g}): the box is too small "
+            f"to measure the blister beyond this time")

@@ -27,7 +27,8 @@ import h5py
 import numpy as np
 
 from .options import InputError
-from .trackers import DIAGNOSTICS, INTERVENTIONS, wall_message, watched_gap
+from .diagnostics import NAMES as DIAGNOSTICS, wall_message, watched_gap
+from .steppers import INTERVENTIONS
 
 DESCRIPTIONS = {
     "t": "time of the row",
@@ -70,15 +71,18 @@ def _replace(group, name, data, description):
     group[name].attrs["description"] = description
 
 
-def replay(params, runs, rows, snapshots):
-    """What an output held at a checkpoint, for `Output` to write again: the finished
-    realizations' ensemble, or (a single run) its streamed rows and snapshots."""
+def replay(params, resume):
+    """What an output held at the checkpoint `resume` (checkpoint.read), for `Output` to
+    write again: the finished realizations' ensemble, or (a single run) the rows and
+    snapshots it streamed, those of member 0 of rank 0's part."""
     def write(output):
         if params["realizations"] > 1:
-            if runs:
-                output.ensemble(runs)
+            if resume["runs"]:
+                output.ensemble(resume["runs"])
         else:
-            output.replay_rows(rows, snapshots, params["snapshot_every"])
+            part = resume["part"]
+            rows = {key: [row[0] for row in value] for key, value in part["rows"].items()}
+            output.replay_rows(rows, part["snapshots"][0], params["snapshot_every"])
     return write
 
 
@@ -159,16 +163,16 @@ class Output:
         self.file.flush()
 
     def ensemble(self, runs):
-        """Rewrite the ensemble groups from the realizations done (list of tracker results)."""
+        """Rewrite the ensemble groups from the realizations done (run.Record of each)."""
         if self.file is None:
             return
         f = self.file
         m = len(runs)
-        rows = [r["rows"] for r in runs]
+        rows = [r.rows for r in runs]
         e = f["ensemble"]
         gaps = np.array([r["wall_gap"] for r in rows])
         self._wall(rows[0]["t"], gaps.min(axis=0),
-                   [runs[i]["realization"] for i in gaps.argmin(axis=0)])
+                   [runs[i].realization for i in gaps.argmin(axis=0)])
         for name in DIAGNOSTICS:
             stack = np.array([r[name] for r in rows])
             _replace(e, name, stack, f"{DESCRIPTIONS[name]}, one row per realization")
@@ -177,9 +181,9 @@ class Output:
                 sem = stack.std(axis=0, ddof=1) / np.sqrt(m) if m > 1 else \
                     np.full(stack.shape[1:], np.nan)
             _replace(e, f"{name}_sem", sem, f"standard error of the mean of {name}")
-        snaps = np.array([r["snapshots"]["h"] for r in runs])
+        snaps = np.array([r.snapshots["h"] for r in runs])
         _replace(e, "h_mean", snaps.mean(axis=0), "ensemble mean of h at /snapshots/t")
-        _replace(e, "realization", np.array([r["realization"] for r in runs]),
+        _replace(e, "realization", np.array([r.realization for r in runs]),
                  "index of each realization (row of the [M, nt] datasets)")
         d = f["diagnostics"]
         _replace(d, "t", rows[0]["t"], DESCRIPTIONS["t"])
@@ -192,10 +196,10 @@ class Output:
             _replace(f["interventions"], name, stack.sum(axis=0),
                      f"{DESCRIPTIONS[name]}, summed over the realizations")
         if f["snapshots/t"].shape[0] == 0:
-            first = runs[0]["snapshots"]
+            first = runs[0].snapshots
             _replace(f["snapshots"], "t", np.array(first["t"]), DESCRIPTIONS["t"])
             _replace(f["snapshots"], "h", np.array(first["h"]),
-                     f"{DESCRIPTIONS['h']}, realization {runs[0]['realization']}")
+                     f"{DESCRIPTIONS['h']}, realization {runs[0].realization}")
         f.attrs["realizations_done"] = m
         f.flush()
 

@@ -30,12 +30,18 @@ Defaults are set here and everything can be overridden from an options file
   it stops contracting (`NewtonTest`), not only at -snes_max_it.
 """
 
+import math
+
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from ..grid import H
+from ..checkpoint import scatter_state
+from ..grid import H, Grid
+from ..model import Blister
+from ..noise import PositivityError, dyadic_step, make_noise, next_step
 from ..options import InputError
+from ..run import Interrupted, RunStopped
 
 ONE_STEP = (PETSc.TS.Type.THETA, PETSc.TS.Type.BEULER, PETSc.TS.Type.CN)
 
@@ -390,3 +396,172 @@ class NewtonTest:
         if self.stalled >= 2:
             return R.DIVERGED_DTOL
         return R.ITERATING
+
+
+class TSStepper:
+    """One member at a time through the PETSc TS of the run's options (make_ts), with the
+    noise hooks of -blister_noise_scheme (noise.make_noise); the member's three fields are
+    spread over the ranks of the DMDA, and rank 0 reports its heights."""
+
+    shared = True
+
+    def __init__(self, comm, params, group=(0, 1)):
+        self.params, self.group = params, group
+        self.kind = "ts"
+        self.grid = Grid(comm, params["dim"], params["L"], params["bc"],
+                         default_nodes=201 if params["dim"] == 1 else 81)
+        self.problem = Blister(self.grid, params)
+        self.ts, self.solver_defaults = make_ts(self.problem, params)
+        self.noise, self.pre_step, self.post_noise = (None, None, None)
+        if params["N"] > 0:
+            self.noise, self.pre_step, self.post_noise = make_noise(self.problem, params)
+        self.step_after = dyadic_step if params["noise_scheme"] == "ts_midpoint" else next_step
+        self.keeps_history = params["N"] == 0
+        self.comm = self.grid.da.comm.tompi4py()
+        self.work = self.grid.da.createGlobalVec()
+        self.members, self.U, self.solving = [], None, False
+        self._counted = (0, 0)  # the counts of the member restored from a checkpoint
+
+    def rounds(self):
+        """One realization a round; with G ensemble groups, group g takes first + g,
+        first + g + G, ... (a round of the last pass may be empty)."""
+        first, m = self.params["realization_first"], self.params["realizations"]
+        color, groups = self.group
+        ks = range(color, -(-m // groups) * groups, groups)
+        return [np.array([first + k] if k < m else [], dtype=int) for k in ks]
+
+    def start(self, members, state=None):
+        p, ts = self.params, self.ts
+        self.members = [int(r) for r in members]
+        if not self.members:
+            return
+        U = self.U = self.problem.initial_state()
+        self.problem.noise_source = None
+        counted = (0, 0)
+        if state is None:
+            t0, step0, dt0 = 0.0, 0, p["dt"]
+        else:
+            a = state["attrs"]
+            scatter_state(self.grid, state["arrays"].get("U"), U)
+            t0, step0, dt0 = float(a["t"]), int(a["step"]), float(a["dt"])
+            counted = (int(a["count_snes_failures"]), int(a["count_step_rejections"]))
+        if self.noise is not None:
+            self.noise.realization = self.members[0]
+            self.noise.frozen_interval = None
+            self.noise.limited_faces = 0
+            if state is not None and self.comm.rank == 0:  # rank 0 carries the total
+                self.noise.limited_faces = int(state["attrs"]["count_limited_faces"])
+        ts.setTime(t0)
+        ts.setStepNumber(step0)
+        ts.setTimeStep(dt0)
+        ts.setMaxTime(end_time(p))
+        self._counted = counted
+
+    def advance(self, after_step):
+        """TSSolve to t_end; `after_step()` runs in the post-step hook, after the noise."""
+        if not self.members:
+            return
+        p, ts = self.params, self.ts
+
+        def post_step(ts):
+            self.solver_defaults.clear()  # read by now, by this TS alone
+            if self.post_noise is not None:
+                self.post_noise(ts)
+            if p["N"] > 0:  # on to the next interval boundary (ts_midpoint: the next node
+                ts.setTimeStep(self.step_after(ts.getTime(), p["dt"]))  # of the tree)
+            after_step()
+
+        ts.setPreStep(self.pre_step)
+        ts.setPostStep(post_step)
+        self.solving = True
+        try:
+            ts.solve(self.U)
+        except Exception as err:  # a hook's exception reaches us as the cause of a PETSc.Error
+            cause = err.__cause__ if err.__cause__ is not None else err
+            if isinstance(cause, PositivityError):
+                raise RunStopped(f"realization {self.members[0]}: {cause}") from None
+            if isinstance(cause, (Interrupted, RunStopped, KeyboardInterrupt)):
+                raise cause from None
+            raise
+        finally:
+            self.solving = False
+            self.solver_defaults.clear()
+        reason = ts.getConvergedReason()
+        if reason < 0:
+            raise RunStopped(f"realization {self.members[0]} stopped at t={self.time:.6e} "
+                             f"after {self.step} steps: {_reason_name(reason)}")
+
+    @property
+    def time(self):
+        return self.ts.getTime()
+
+    @property
+    def step(self):
+        return self.ts.getStepNumber()
+
+    @property
+    def finished(self):
+        return self.time >= self.ts.getMaxTime() * (1 - 1e-12)
+
+    def at_boundary(self):
+        """At a noise-interval boundary, where the state is U alone (always without noise)."""
+        t, dt = self.time, self.params["dt"]
+        return self.params["N"] == 0 or abs(t / dt - round(t / dt)) < 1e-6
+
+    def heights(self, t):
+        """h at t on rank 0: the solution, or the stepper's interpolation (TSInterpolate) at
+        a save time the step crossed, so saving does not change the steps."""
+        V = self.ts.getSolution() if self.solving else self.U
+        if abs(t - self.time) > 1e-12 * self.time:
+            self.ts.interpolate(t, self.work)
+            V = self.work
+        full = self.grid.natural_gather(V)
+        return None if full is None else full[..., H][None]
+
+    def interventions(self):
+        """Cumulative counts of the current member, summed over the ranks (TSSolve counts
+        its SNES failures and step rejections from 0)."""
+        ts = self.ts
+        limited = 0
+        if self.noise is not None:
+            limited = self.comm.allreduce(self.noise.limited_faces, op=MPI.SUM)
+        failures, rejections = (ts.getSNESFailures(), ts.getStepRejections()) \
+            if self.solving else (0, 0)
+        counts = {"limited_faces": limited,
+                  "snes_failures": failures + self._counted[0],
+                  "step_rejections": rejections + self._counted[1],
+                  "rejections": 0, "nonpositive": 0}
+        return {k: np.array([v]) for k, v in counts.items()}
+
+    def state(self):
+        U = self.grid.natural_gather(self.ts.getSolution() if self.solving else self.U)
+        counts = {f"count_{k}": int(v[0]) for k, v in self.interventions().items()}
+        if self.comm.rank != 0:
+            return None
+        return {"attrs": dict(t=self.time, step=self.step, dt=self.ts.getTimeStep(), **counts),
+                "arrays": {"U": U}}
+
+    def restart_history(self):
+        self.ts.restartStep()
+
+    def progress(self):
+        ts = self.ts
+        line = f" dt={ts.getTimeStep():.3e} steps={ts.getStepNumber()} " \
+               f"newton={ts.getSNESIterations()}"
+        limited = self.noise.limited_faces if self.noise is not None else 0
+        return line + (f" limited={limited}" if limited else "")
+
+    def describe(self):
+        return f"mobility={self.params['mobility']} ts={self.ts.getType()}"
+
+
+def end_time(params):
+    """t_end, rounded up to whole noise intervals when N > 0."""
+    if params["N"] > 0:
+        return math.ceil(params["t_end"] / params["dt"] - 1e-9) * params["dt"]
+    return params["t_end"]
+
+
+def _reason_name(reason):
+    names = {v: k for k, v in vars(PETSc.TS.ConvergedReason).items() if isinstance(v, int)}
+    return names.get(reason, str(reason))

@@ -1,0 +1,111 @@
+"""The batched exact schemes as a stepper: B members advance together in one set of numpy
+arrays (metropolis.py, midpoint.py); the ranks share out the members.
+
+Member k of a batch is realization k of the ensemble with its own random stream, so it
+equals a single run of realization k whatever the batch size or the rank count.
+"""
+
+import numpy as np
+from petsc4py import PETSc
+
+from ..grid import Grid
+from ..lattice import Lattice
+from ..model import Blister
+from ..noise import noise_level
+from ..schedule import save_times
+from .metropolis import Metropolis
+from .midpoint import Midpoint
+
+
+class BatchedStepper:
+    """The members of this rank, in rounds of at most -blister_batch, on the noise
+    intervals of -blister_dt (bridge level `level` when -blister_noise_dt is coarser)."""
+
+    shared = False
+    keeps_history = False
+
+    def __init__(self, comm, params):
+        self.params, self.comm = params, comm.tompi4py()
+        self.kind = params["noise_scheme"]
+        self.grid = grid = Grid(PETSc.COMM_SELF, params["dim"], params["L"], params["bc"],
+                                default_nodes=201 if params["dim"] == 1 else 81)
+        self.lattice = lat = Lattice(grid.sizes, grid.spacing, grid.periodic)
+        h0 = Blister(grid, params).initial_height().ravel()
+        self.h_start = h0.copy()
+        self.level = noise_level(params)
+        kind = Midpoint if self.kind == "midpoint" else Metropolis
+        self.scheme = kind(lat, params, h0[~lat.free], params["dt"])
+        self.n_end = int(np.round(save_times(params)[-1] / params["dt"]))
+        self.members = np.zeros(0, dtype=int)
+
+    def rounds(self):
+        p = self.params
+        everyone = p["realization_first"] + np.arange(p["realizations"])
+        mine = everyone[self.comm.rank::self.comm.size]
+        rounds = -(-p["realizations"] // (self.comm.size * p["batch"]))
+        return [mine[k * p["batch"]:(k + 1) * p["batch"]] for k in range(rounds)]
+
+    def start(self, members, state=None):
+        self.members = np.asarray(members)
+        if state is None:
+            self.h = np.tile(self.h_start[self.lattice.free], (len(self.members), 1))
+            self.n = 0
+            self.counts = np.zeros((2, len(self.members)), dtype=np.int64)
+        else:
+            self.h, self.counts = state["arrays"]["h"], state["arrays"]["counts"]
+            self.n = int(state["attrs"]["step"])
+
+    def advance(self, after_step):
+        scheme, level = self.scheme, self.level
+        mask = (1 << level) - 1
+        lin = scheme.linearization(self.h)
+        while self.n < self.n_end:
+            n = self.n
+            xi, zeta, u = scheme.inputs(self.members, n >> level, level, n & mask)
+            self.h, lin, accepted, positive = scheme.step(self.h, lin, xi, zeta, u)
+            self.counts[0] += ~accepted
+            self.counts[1] += ~positive
+            self.n = n + 1
+            after_step()
+
+    @property
+    def time(self):
+        return self.n * self.params["dt"]
+
+    @property
+    def step(self):
+        return self.n
+
+    @property
+    def finished(self):
+        return self.n >= self.n_end
+
+    def at_boundary(self):
+        return True  # the schemes keep no state but h
+
+    def heights(self, t):
+        """Every node of each member (the save times are whole steps: t is now)."""
+        full = np.tile(self.h_start, (len(self.h), 1))
+        full[:, self.lattice.free] = self.h
+        return full.reshape((len(full),) + tuple(reversed(self.grid.sizes)))
+
+    def interventions(self):
+        zero = np.zeros(len(self.members))
+        return {"limited_faces": zero, "snes_failures": zero, "step_rejections": zero,
+                "rejections": self.counts[0].astype(float),
+                "nonpositive": self.counts[1].astype(float)}
+
+    def state(self):
+        return {"attrs": {"step": self.n, "t": self.time},
+                "arrays": {"h": self.h, "counts": self.counts}}
+
+    def restart_history(self):
+        pass
+
+    def progress(self):
+        done = max(self.n * len(self.members), 1)
+        return f" accepted={1 - self.counts[0].sum() / done:.3f}"
+
+    def describe(self):
+        return (f"scheme={self.kind} dt={self.params['dt']:g} (level {self.level}) "
+                f"batch={self.params['batch']}")

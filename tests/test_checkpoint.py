@@ -122,10 +122,13 @@ def test_wall_clock_checkpoints_do_not_change_the_run(tmp_path, reference, model
         assert_same(fields(plain), reference)
 
 
-def test_deterministic_kill_and_restart_is_bitwise(tmp_path):
-    """Adaptive BDF: a checkpoint restarts the history, in both runs at the same steps.
-    (With direct solves: a kept preconditioner, the 2D default, is rebuilt by the restarted
-    run at other iterations, and the runs then agree to the Newton tolerance only.)"""
+@pytest.mark.parametrize("how", ["SIGKILL", "SIGTERM"])
+def test_deterministic_kill_and_restart_is_bitwise(tmp_path, how):
+    """Adaptive BDF: a checkpoint restarts the history, in both runs at the same steps. A
+    SIGTERM keeps the last regular checkpoint (exit 3) instead of writing one at a step
+    where the uninterrupted run did not restart. (With direct solves: a kept preconditioner,
+    the 2D default, is rebuilt by the restarted run at other iterations, and the runs then
+    agree to the Newton tolerance only.)"""
     args = ["-options_file", ROOT / "options/n0_2d.opts", "-da_grid_x", 31, "-da_grid_y", 31,
             "-blister_t_end", 1e-3, "-blister_nsave", 10, "-blister_quiet",
             "-blister_checkpoint_steps", 10, "-options_file", ROOT / "options/stack_lu.opts"]
@@ -135,8 +138,10 @@ def test_deterministic_kill_and_restart_is_bitwise(tmp_path):
     out, ck = tmp_path / "run.h5", tmp_path / "run.ckpt"
     proc = _start([*args, "-blister_checkpoint", ck, "-blister_output", out])
     _wait_for_checkpoint(ck, proc, min_step=40)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    proc.send_signal(getattr(signal, how))
+    _, err = proc.communicate(timeout=60)
+    if how == "SIGTERM":
+        assert proc.returncode == 3 and "(signal 15" in err, err
     r = run_cli(*args, "-blister_checkpoint", ck, "-blister_restart", ck, "-blister_output", out)
     assert r.returncode == 0, r.stderr
     assert_same({k: v for k, v in fields(out).items() if "limited" not in k},

@@ -21,6 +21,7 @@ conserves mass exactly; each scaled face is counted.
 """
 
 import numpy as np
+from mpi4py import MPI
 from numba import njit
 
 from .grid import H
@@ -171,6 +172,7 @@ class FaceNoise:
         self.frozen = None  # (ghosted h at its start, face fluxes per axis as dh/dt)
         self.work = grid.da.createGlobalVec()
         self.work_local = grid.da.createLocalVec()
+        self.comm = grid.da.comm.tompi4py()
         # Global node index of every ghosted node (padding included), wrapped when periodic,
         # and whether it lies off the pinned boundary.
         idx, interior = [], []
@@ -262,14 +264,18 @@ class FaceNoise:
 
     def _limited_fluxes(self, U, index, dt):
         """Ghosted h of U and its limited face fluxes sqrt(m_f) xi_f for stream `index`."""
-        owned = self.grid.owned(U)[..., H]
-        if owned.size and owned.min() <= 0.0:
-            raise PositivityError(f"h <= 0 ({owned.min():.3e}) at the start of noise "
+        low = self.lowest(self.grid.owned(U)[..., H])
+        if low <= 0.0:
+            raise PositivityError(f"h <= 0 ({low:.3e}) at the start of noise "
                                   f"interval {index - 1}")
         h = self.grid.ghosted(U, self.problem.local)[..., H].copy()
         fluxes, limited = self.limit(h, self.face_fluxes(h, index), dt)
         self.limited_faces += limited
         return h, fluxes
+
+    def lowest(self, owned):
+        """The smallest h over every rank, so that every rank stops alike (collective)."""
+        return self.comm.allreduce(float(owned.min()) if owned.size else np.inf, op=MPI.MIN)
 
     def freeze(self, U, index, dt):
         """Freeze the limited face fluxes of an interval (implicit scheme); see `source`."""
@@ -430,7 +436,7 @@ def make_noise(problem, params):
         U = ts.getSolution()
         u = grid.owned(U, readonly=False)
         u[..., H] += dh
-        if u[..., H].size and u[..., H].min() <= 0.0:
+        if noise.lowest(u[..., H]) <= 0.0:
             raise PositivityError(f"h <= 0 after the noise increment at t={t:.6e}")
         problem.make_consistent(U)
 

@@ -63,6 +63,8 @@ class Run:
         self.times = save_times(params)
         self.watch = WallWatch(params, RunStopped, stepper.comm)
         self.checkpoints = Checkpoints(params, stepper.keeps_history)
+        if resume is not None and params["restart"] == params["checkpoint"]:
+            self.checkpoints.last_regular = int(resume["part"]["attrs"]["step"])
         self.resume = resume
         self.runs = [] if resume is None else list(resume["runs"])
         self.started = time.perf_counter()
@@ -144,17 +146,20 @@ class Run:
         stop = bool(signal) or (p["stop_at"] > 0 and t >= p["stop_at"] * (1 - 1e-12))
         # A stepper with a history stops at the next regular checkpoint after stop_at,
         # where the uninterrupted run restarts its history too.
-        force = bool(signal) or (stop and not s.keeps_history)
+        kept = bool(signal) and s.keeps_history and ck.last_regular is not None
+        force = (bool(signal) and not kept) or (stop and not s.keeps_history)
         wrote = bool(ck.path) and (force or regular or clock)
         if wrote:
             checkpoint.write(ck.path, self)
-            ck.wrote()
+            ck.wrote(step, regular)
         if ck.restarts_history(step, wrote):
             s.restart_history()
         if stop and not signal and s.keeps_history and ck.path and not wrote:
             stop = False
         if stop:
             why = f"signal {signal}" if signal else f"-blister_stop_at {p['stop_at']:g}"
+            if kept and not wrote:
+                why += f"; the checkpoint is the last regular one, at step {ck.last_regular}"
             raise Interrupted(f"{self._who()} stopped at t={t:.6e} after {step} steps ({why})",
                               bool(signal))
 
@@ -223,5 +228,6 @@ class Run:
 def integrate(stepper, realization=0):
     """One realization on `stepper`, in memory (no output, no checkpoint): its Record on
     the reporting rank, None elsewhere. For tests and benchmarks."""
-    records = Run(stepper, stepper.params).round(0, [realization])
+    params = dict(stepper.params, quiet=True, checkpoint="", stop_at=0.0)
+    records = Run(stepper, params).round(0, [realization])
     return records[0] if records else None

@@ -47,13 +47,16 @@ class Checkpoints:
     does), and, unless the stepper keeps a history, every S = -blister_checkpoint_seconds
     of wall time. A stepper that keeps a history restarts it at every multiple of K,
     written or not, so that its trajectory is one function of the options, not of
-    -blister_checkpoint or the wall clock."""
+    -blister_checkpoint or the wall clock; on a signal it keeps its last regular checkpoint
+    (`last_regular`, a step, or None) rather than write one where the uninterrupted run
+    did not restart."""
 
     def __init__(self, params, keeps_history):
         self.path, self.keeps_history = params["checkpoint"], keeps_history
         self.steps, self.seconds = params["checkpoint_steps"], params["checkpoint_seconds"]
         self.next_due = float("inf")
         self.last_time = time.monotonic()
+        self.last_regular = None
 
     def start_round(self, step):
         self.next_due = self._after(step)
@@ -70,8 +73,10 @@ class Checkpoints:
         return bool(self.path and self.seconds and not self.keeps_history and
                     time.monotonic() - self.last_time >= self.seconds)
 
-    def wrote(self):
+    def wrote(self, step, regular):
         self.last_time = time.monotonic()
+        if regular:
+            self.last_regular = step
 
     def restarts_history(self, step, wrote):
         return self.keeps_history and (wrote or (bool(self.steps) and step % self.steps == 0))

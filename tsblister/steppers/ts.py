@@ -546,10 +546,8 @@ class TSStepper:
 
     def progress(self):
         ts = self.ts
-        line = f" dt={ts.getTimeStep():.3e} steps={ts.getStepNumber()} " \
+        return f" dt={ts.getTimeStep():.3e} steps={ts.getStepNumber()} " \
                f"newton={ts.getSNESIterations()}"
-        limited = self.noise.limited_faces if self.noise is not None else 0
-        return line + (f" limited={limited}" if limited else "")
 
     def describe(self):
         return f"mobility={self.params['mobility']} ts={self.ts.getType()}"

@@ -81,7 +81,7 @@ def _run(PETSc, params, rank):
     from .output import Output, replay
     from .run import Run
     from .schedule import catch_signals
-    from .steppers import BATCHED, make_stepper
+    from .steppers import batched, make_stepper
 
     comm = PETSc.COMM_WORLD
     if PETSc.Options().hasName("help"):
@@ -93,7 +93,7 @@ def _run(PETSc, params, rank):
     world, group_comm, group = None, comm, (0, 1)
     groups = params["ensemble_groups"]
     if groups > 1:
-        if params["N"] > 0 and params["noise_scheme"] in BATCHED:
+        if batched(params):
             raise InputError(f"-blister_ensemble_groups: the {params['noise_scheme']} scheme "
                              "shares the members out over the ranks itself; use "
                              "-blister_ensemble_groups 1")

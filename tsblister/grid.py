@@ -55,6 +55,13 @@ class Grid:
         self.closed_faces = self._closed_faces()
 
     # ----- arrays -----
+    @classmethod
+    def of(cls, comm, params):
+        """The grid of a run's -blister_ options (201 nodes in 1D, 81^2 in 2D unless
+        -da_grid_x/-da_grid_y say otherwise)."""
+        return cls(comm, params["dim"], params["L"], params["bc"],
+                   default_nodes=201 if params["dim"] == 1 else 81)
+
     def owned(self, vec, readonly=True):
         """The owned block of a global Vec as ([ny,] nx, 3)."""
         return vec.getArray(readonly=readonly).reshape(self.owned_shape)

@@ -31,10 +31,15 @@ INTERVENTIONS = ("limited_faces", "snes_failures", "step_rejections", "rejection
 BATCHED = ("metropolis", "midpoint")  # noise schemes of BatchedStepper
 
 
+def batched(params):
+    """Whether the run's options take the BatchedStepper (a noisy run of a batched scheme)."""
+    return params["N"] > 0 and params["noise_scheme"] in BATCHED
+
+
 def make_stepper(comm, params, group=(0, 1)):
     """The stepper of the run's options on the PETSc communicator `comm` (TS: one of
     `group` = (index, count) ensemble groups)."""
-    if params["N"] > 0 and params["noise_scheme"] in BATCHED:
+    if batched(params):
         from .batched import BatchedStepper
         return BatchedStepper(comm, params)
     from .ts import TSStepper

@@ -27,8 +27,7 @@ class BatchedStepper:
     def __init__(self, comm, params):
         self.params, self.comm = params, comm.tompi4py()
         self.kind = params["noise_scheme"]
-        self.grid = grid = Grid(PETSc.COMM_SELF, params["dim"], params["L"], params["bc"],
-                                default_nodes=201 if params["dim"] == 1 else 81)
+        self.grid = grid = Grid.of(PETSc.COMM_SELF, params)
         self.lattice = lat = Lattice(grid.sizes, grid.spacing, grid.periodic)
         h0 = Blister(grid, params).initial_height().ravel()
         self.h_start = h0.copy()

@@ -408,8 +408,7 @@ class TSStepper:
     def __init__(self, comm, params, group=(0, 1)):
         self.params, self.group = params, group
         self.kind = "ts"
-        self.grid = Grid(comm, params["dim"], params["L"], params["bc"],
-                         default_nodes=201 if params["dim"] == 1 else 81)
+        self.grid = Grid.of(comm, params)
         self.problem = Blister(self.grid, params)
         self.ts, self.solver_defaults = make_ts(self.problem, params)
         self.noise, self.pre_step, self.post_noise = (None, None, None)

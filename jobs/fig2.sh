@@ -1,17 +1,19 @@
 #!/bin/bash
 # Figure 2: the 2D blister on [-1, 1]^2 with 41 x 41 nodes (dx = 0.05), N = 0 to t = 1e-2
-# (the front reaches the edge later) and N = 1 with 20 realizations to t = 1e-3 at
-# dt = 1.6e-6 (relative noise 10% per step in the eps film), snapshots through t = 1.4e-4.
+# (the front reaches the edge later) and N = 1 with 20 realizations to t = 1e-3, by the 2D
+# default noise scheme ts_midpoint (TSTHETA's implicit midpoint with the stage noise) at
+# dt = 2e-7 on the Brownian path of 1.6e-6 (docs/noise.md: its dt study), snapshots
+# through t = 1.4e-4.
 #   jobs/fig2.sh [--quick]         writes out/campaign/fig2_N0.h5, fig2_N1.h5
 # --quick: 21 x 21 nodes, 2 realizations, to t = 2e-4.
 source "$(dirname "$0")/campaign.sh"
-NODES=41; M=20; T_NOISY=1e-3
-if [ "$QUICK" = 1 ]; then NODES=21; M=2; T_NOISY=2e-4; fi
+NODES=41; M=20; T_NOISY=1e-3; DT=2e-7
+if [ "$QUICK" = 1 ]; then NODES=21; M=2; T_NOISY=2e-4; DT=1.6e-6; fi
 common=(-options_file options/n0_2d.opts -da_grid_x "$NODES" -da_grid_y "$NODES"
         -blister_nsave 41 -blister_t_save_first 1e-5)
 started=$SECONDS
 run fig2_N0 "${common[@]}" -blister_t_end 1e-2 -blister_ensemble_groups 1
 run fig2_N1 "${common[@]}" -blister_N 1 -blister_realizations "$M" -blister_t_end "$T_NOISY" \
-  -blister_dt 1.6e-6 -blister_noise_scheme implicit -ts_type theta -ts_theta_theta 0.5 \
-  -ts_adapt_type none  # TS scheme: at 41^2 the exact one accepts 5% at 1e-7 (docs/noise.md)
+  -blister_dt "$DT" -blister_noise_dt 1.6e-6 -ts_type theta -ts_theta_theta 0.5 \
+  -ts_adapt_type none
 echo "fig2: $((SECONDS - started)) s in all"

@@ -111,8 +111,9 @@ def test_no_refinement_left_stops_in_one_line(tmp_path):
     assert len(lines) == 1 and "-blister_noise_depth 0" in lines[0], proc.stderr
 
 
-def test_the_scheme_is_tstheta_midpoint(tmp_path):
-    proc = run_cli(*ROUGH, "-blister_dt", 1e-8, "-ts_theta_endpoint", "true")
+@pytest.mark.parametrize("other", [("-ts_theta_endpoint", "true"), ("-ts_type", "bdf")])
+def test_the_scheme_is_tstheta_midpoint(tmp_path, other):
+    proc = run_cli(*ROUGH, "-blister_dt", 1e-8, *other)
     assert proc.returncode == 2
     assert "ts_midpoint" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 

@@ -99,7 +99,8 @@ def lu_factor(ab, piv, kl):
     -inf if singular. Threshold partial pivoting: a row is swapped in
     only where the diagonal is below PIVOT_THRESHOLD of the column's largest entry, so most
     factorizations keep the band and skip the fill-in columns. The pivots' product is kept
-    as mantissa and exponent: one log at the end instead of one per row."""
+    as mantissa and exponent, scaled by frexp only when it nears the ends of the double range
+    (scaling by 2^e rounds nothing): one log at the end instead of one per row."""
     F = ab.shape[0]
     mantissa, exponent, reach = 1.0, 0, kl
     for k in range(F):
@@ -127,9 +128,12 @@ def lu_factor(ab, piv, kl):
             ab[i, k - i + kl] = l
             for j in range(k + 1, last + 1):
                 ab[i, j - i + kl] -= l * ab[k, j - k + kl]
-        mantissa, e = math.frexp(mantissa * big)
-        exponent += e
-    return np.log(mantissa) + exponent * np.log(2.0)
+        mantissa *= big
+        if not 1e-150 < mantissa < 1e150:
+            mantissa, e = math.frexp(mantissa)
+            exponent += e
+    mantissa, e = math.frexp(mantissa)
+    return np.log(mantissa) + (exponent + e) * np.log(2.0)
 
 
 @njit(cache=True)

@@ -78,20 +78,28 @@ class Model:
                                params["mobility"] == "entropy"])
 
 
+# The two neighbour loops below fill whole vectors: a compiled helper called once a node,
+# with an array argument, costs about 40 ns a call in reference counting (numba 0.68 does
+# not prune it across the helper's branches), ten times the arithmetic of the node.
 @njit(cache=True)
-def _gt(w, i):
-    """dx (G^T w)_i: the face values west and east of free node i, closed at the ends."""
-    west = w[i - 1] if i > 0 else 0.0
-    east = w[i] if i < w.size else 0.0
-    return west - east
+def _gt(w, out):
+    """dx G^T w into out: at each free node the face values west minus east of it, closed at
+    the ends."""
+    n = out.size
+    for i in range(n):
+        west = w[i - 1] if i > 0 else 0.0
+        east = w[i] if i < n - 1 else 0.0
+        out[i] = west - east
 
 
 @njit(cache=True)
-def _lap(h, fixed, i):
-    """dx^2 (lap h)_i on free node i, the fixed values outside."""
-    left = h[i - 1] if i > 0 else fixed[0]
-    right = h[i + 1] if i < h.size - 1 else fixed[1]
-    return left - 2.0 * h[i] + right
+def _lap(h, fixed, out):
+    """dx^2 lap h into out on the free nodes, the fixed values outside."""
+    n = h.size
+    for i in range(n):
+        left = h[i - 1] if i > 0 else fixed[0]
+        right = h[i + 1] if i < n - 1 else fixed[1]
+        out[i] = left - 2.0 * h[i] + right
 
 
 @njit(cache=True)
@@ -99,8 +107,10 @@ def energy(h, fixed, s):
     """E = dV sum(psi^2/2 + e_adhesion(h)) on the free nodes, psi = lap h."""
     dx, vdw, spring, length = s[0], s[3], s[4], s[5]
     n, e = h.size, 0.0
+    lap = np.empty(n)
+    _lap(h, fixed, lap)
     for i in range(n):
-        psi = _lap(h, fixed, i) / (dx * dx)
+        psi = lap[i] / (dx * dx)
         e += 0.5 * psi * psi
         if vdw:
             e -= vdw / (6.0 * h[i] ** 2)
@@ -114,8 +124,9 @@ def _energy_gradient(h, fixed, s, psi, out):
     """dE/dh = dV (lap psi + p_adhesion), psi = 0 on the pinned boundary."""
     dx, vdw, spring, length = s[0], s[3], s[4], s[5]
     n, inv = h.size, 1.0 / (dx * dx)
+    _lap(h, fixed, psi)
     for i in range(n):
-        psi[i] = _lap(h, fixed, i) * inv
+        psi[i] *= inv
     for i in range(n):
         left = psi[i - 1] if i > 0 else 0.0
         right = psi[i + 1] if i < n - 1 else 0.0
@@ -132,8 +143,9 @@ def _noise_of(base, w, fixed, s, flags, hb, eg, psi, x, parts):
     dx, dt, kT = s[0], s[1], s[2]
     n, inv = base.size, 1.0 / dx
     positive = True
+    _gt(w, hb)
     for i in range(n):
-        hb[i] = base[i] + 0.5 * _gt(w, i) * inv
+        hb[i] = base[i] + 0.5 * hb[i] * inv
         positive &= hb[i] > 0.0
     if not positive:
         return False
@@ -213,8 +225,9 @@ def newton(base, target, w, fixed, s, flags, band, steps, tol, hb, eg, psi, x, p
             step[f] = x[f] - target[f]
         lu_solve(ab, piv, step, KL)
         room = 1.0
+        _gt(step, psi)  # psi: scratch until the next _noise_of
         for i in range(n):
-            fall = 0.5 * _gt(step, i) / s[0]  # hb falls by G^T step / 2
+            fall = 0.5 * psi[i] / s[0]  # hb falls by G^T step / 2
             if fall > 0.0 and 0.9 * hb[i] / fall < room:
                 room = 0.9 * hb[i] / fall
         for f in range(F):
@@ -243,8 +256,9 @@ def steps(h, E, xi, log_u, fixed, s, flags, band, newton_steps, newton_tol, retu
                       eg, psi, x_f, parts, ab, piv, step):
             continue
         ok = True
+        _gt(w, y)
         for i in range(n):
-            y[i] = base[i] + _gt(w, i) / s[0]
+            y[i] = base[i] + y[i] / s[0]
             ok = ok and y[i] > 0.0
         if not ok:
             continue
@@ -317,8 +331,9 @@ def log_ratios(base, E_base, w, fixed, s, flags, band, newton_steps, newton_tol,
     parts, ab, piv = np.empty((6, F)), np.empty((F, WIDTH)), np.empty(F, np.int64)
     for k in range(B):
         _noise_of(base[k], w[k], fixed, s, flags, hb, eg, psi, x_f, parts)
+        _gt(w[k], y)
         for i in range(n):
-            y[i] = base[k, i] + _gt(w[k], i) / s[0]
+            y[i] = base[k, i] + y[i] / s[0]
         out[k], E_y[k] = log_ratio(base[k], E_base[k], w[k], y, x_f, fixed, s, flags, band,
                                    newton_steps, newton_tol, return_tol, hb, eg, psi, x_r, x,
                                    parts, ab, piv, step, back)

@@ -276,11 +276,13 @@ def fixed_step_for_noise(defaults):
 def check_midpoint(ts):
     """ts_midpoint is TSTHETA's midpoint rule: theta 1/2, the stage form (the residual holds
     the noise of the stage X = (h + y)/2)."""
-    if ts.getType() != PETSc.TS.Type.THETA or ts.getTheta() != 0.5 or ts.getThetaEndpoint():
+    theta = ts.getType() == PETSc.TS.Type.THETA
+    if not theta or ts.getTheta() != 0.5 or ts.getThetaEndpoint():
+        got = (f"theta {ts.getTheta():g}, endpoint {ts.getThetaEndpoint()}" if theta else
+               f"-ts_type {ts.getType()}")
         raise InputError("-blister_noise_scheme ts_midpoint: is TSTHETA's implicit midpoint "
                          "rule (-ts_type theta -ts_theta_theta 0.5 -ts_theta_endpoint false); "
-                         f"got -ts_type {ts.getType()}, theta {ts.getTheta():g}, endpoint "
-                         f"{ts.getThetaEndpoint()}")
+                         f"got {got}")
 
 
 def check_one_step(ts):

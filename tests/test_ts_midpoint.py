@@ -1,7 +1,8 @@
 """-blister_noise_scheme ts_midpoint: the implicit midpoint noisy step through PETSc TS.
 
 The Jacobian with the stage noise against finite differences; the Brownian path is the
-batched midpoint scheme's, face for face; a refined step is a node of the Brownian tree;
+batched midpoint scheme's, face for face, and a realization the exact midpoint scheme never
+rejects is ts_midpoint's to solver tolerance; a refined step is a node of the Brownian tree;
 a failing step is refined and counted, and a run that cannot be refined within
 -blister_noise_depth stops in one line. The Gibbs test of the scheme is in test_gibbs.py.
 """
@@ -68,8 +69,34 @@ def test_the_path_is_the_batched_midpoints(petsc_options):
         assert noise.key == (4, int(np.floor(t / 1e-6 + 1e-9)), level, position)
         batch = face_normals(0, np.array([4]), noise.key[1], level, position, lat.lo,
                              lat.component)[0]
-        np.testing.assert_array_equal(noise.xi[0][2:-2], batch)  # faces between free nodes
+        # faces between free nodes; the sign: xi drives D(sqrt(m) xi), the batch's move
+        # the mass from lower to upper node
+        np.testing.assert_array_equal(noise.xi[0][2:-2], -batch)
         assert not noise.xi[0][[0, 1, -2, -1]].any()  # outside, and the closed faces
+
+
+def test_an_accepted_step_is_the_exact_schemes_move(tmp_path):
+    """The exact midpoint scheme proposes the implicit-midpoint move that ts_midpoint takes
+    (the noise and mobility at the stage, half the Ito drift): on one Brownian path, a
+    realization whose every proposal the exact scheme accepted is ts_midpoint's to solver
+    tolerance, by two independent solvers (compiled Newton on the face moves, SNES on the
+    three fields)."""
+    common = ("-options_file", "options/n8.opts", "-blister_realizations", 6,
+              "-blister_t_end", 5e-6, "-blister_nsave", 3, "-blister_quiet")
+    runs = {}
+    for scheme in ("midpoint", "ts_midpoint"):
+        out = tmp_path / f"{scheme}.h5"
+        proc = run_cli(*common, "-blister_noise_scheme", scheme, "-blister_output", out)
+        assert proc.returncode == 0, proc.stderr
+        with h5py.File(out, "r") as f:
+            runs[scheme] = {k: f["ensemble"][k][:, -1] for k in ("rejections", "H",
+                                                                   "R_domain", "mass")}
+    exact, ts = runs["midpoint"], runs["ts_midpoint"]
+    kept = exact["rejections"] == 0
+    assert kept.sum() >= 2, exact["rejections"]
+    for key in ("H", "R_domain", "mass"):
+        np.testing.assert_allclose(ts[key][kept], exact[key][kept], rtol=1e-6, err_msg=key)
+    assert np.abs(ts["H"] - exact["H"]).max() > 0  # the ensembles are not one run twice
 
 
 def test_dyadic_step():

@@ -360,8 +360,11 @@ class MidpointNoise(FaceNoise):
                                   f"{level - self.level0} times (-blister_noise_depth "
                                   f"{self.depth}) and still failed")
         members = np.array([self.realization])
-        self.xi = [face_normals(self.seed, members, n, level, position, lower, comp,
-                                path)[0].reshape(shape) * open_
+        # The batched schemes' face move is the mass carried from a face's lower node to its
+        # upper one; D(sqrt(m) xi), the equation's div(h^(3/2) eta), carries it the other
+        # way, so xi is minus the path's normals: both then run one Brownian path.
+        self.xi = [-face_normals(self.seed, members, n, level, position, lower, comp,
+                                 path)[0].reshape(shape) * open_
                    for lower, comp, shape, open_, path in
                    zip(self.lower, self.component, self.shapes, self.open_faces, self.paths)]
         self.rate, self.key = self.N / np.sqrt(dt * self.grid.dV), key

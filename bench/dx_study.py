@@ -1,0 +1,69 @@
+"""Spreading against dx: ensemble outputs at different grids (each at its own dt), read and
+compared. The ensembles are independent (a grid's faces draw their own Brownian path), so
+a difference's standard error combines both.
+
+Prints, for each file: dx, dt, realizations, the rejected fraction, <R>, <front> and <H>
+at the saves nearest 1e-4, 1e-3 and 1e-2 (mean ± SE over the realizations), their
+exponents over [1e-4, 1e-3] and [1e-3, 1e-2] (95% jackknife intervals), and each value's
+change against the first file (± the combined SE).
+
+    python bench/dx_study.py out/campaign/fig35_N8.h5 out/dx_study/dx025/dt3.h5
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tsblister.theory import ensemble_exponent  # noqa: E402
+
+TIMES = (1e-4, 1e-3, 1e-2)
+WINDOWS = ((1e-4, 1e-3), (1e-3, 1e-2))
+QUANTITIES = ("R", "front", "H")
+
+
+def read(path):
+    with h5py.File(path, "r") as f:
+        p, e, t = f["parameters"].attrs, f["ensemble"], f["diagnostics/t"][:]
+        spacing = float(np.diff(f["grid/x"][:2])[0])
+        steps = round(t[-1] / float(p["dt"]))
+        rejected = e["rejections"][:, -1].sum() / (steps * len(e["R"]))
+        return {"dx": spacing, "dt": float(p["dt"]), "t": t, "M": len(e["R"]),
+                "rejected": rejected, **{q: e[q][:] for q in QUANTITIES}}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("files", nargs="+", help="ensemble outputs, the reference first")
+    runs = [read(p) for p in ap.parse_args().files]
+    for q in QUANTITIES:
+        cols = [f"<{q}>({t:g})" for t in TIMES] + [f"exponent [{lo:g}, {hi:g}] (95%)"
+                                                   for lo, hi in WINDOWS]
+        print(f"\n| dx | dt | M | rejected | {' | '.join(cols)} |")
+        print("|" + "---|" * (4 + len(cols)))
+        ref = None
+        for run in runs:
+            M, t = run["M"], run["t"]
+            marks = [int(np.argmin(np.abs(np.log(np.maximum(t, 1e-30) / m)))) for m in TIMES]
+            mean = [run[q][:, i].mean() for i in marks]
+            se = [run[q][:, i].std(ddof=1) / np.sqrt(M) for i in marks]
+            cells = []
+            for k in range(len(TIMES)):
+                cell = f"{mean[k]:.4f} ± {se[k]:.4f}"
+                if ref is not None:
+                    d, s = mean[k] - ref[0][k], np.hypot(se[k], ref[1][k])
+                    cell += f" ({100 * d / ref[0][k]:+.1f} ± {100 * s / ref[0][k]:.1f}%)"
+                cells.append(cell)
+            for lo, hi in WINDOWS:
+                b, s = ensemble_exponent(t, run[q], lo, hi)
+                cells.append(f"{b:.3f} ± {1.96 * s:.3f}")
+            ref = ref or (mean, se)
+            print(f"| {run['dx']:g} | {run['dt']:.4g} | {M} | {run['rejected']:.4f} | "
+                  + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()

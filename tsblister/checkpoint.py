@@ -256,8 +256,8 @@ def _read(path, stepper, params):
                 g = f[name]
                 members = g["realizations"][()]
                 times, kept = list(g["snapshot_t"][()]), g["snapshot_h"][()]
-                attrs = dict(g.attrs)
-                parts.append({"attrs": attrs, "realizations": members, "arrays": _read_dict(g["state"]),
+                parts.append({"attrs": dict(g.attrs), "realizations": members,
+                              "arrays": _read_dict(g["state"]),
                               "rows": {key: list(g["rows"][key][()]) for key in g["rows"]},
                               "snapshots": [{"t": list(times), "h": list(kept[i])}
                                             for i in range(len(members))]})

@@ -119,6 +119,9 @@ def energy(h, fixed, s):
     return dx * e
 
 
+_PINNED_PSI = np.zeros(2)  # psi on the two fixed ends (a compile-time constant)
+
+
 @njit(cache=True)
 def _energy_gradient(h, fixed, s, psi, out):
     """dE/dh = dV (lap psi + p_adhesion), psi = 0 on the pinned boundary."""
@@ -127,10 +130,9 @@ def _energy_gradient(h, fixed, s, psi, out):
     _lap(h, fixed, psi)
     for i in range(n):
         psi[i] *= inv
+    _lap(psi, _PINNED_PSI, out)
     for i in range(n):
-        left = psi[i - 1] if i > 0 else 0.0
-        right = psi[i + 1] if i < n - 1 else 0.0
-        out[i] = dx * (left - 2.0 * psi[i] + right) * inv
+        out[i] = dx * out[i] * inv
     if vdw or spring:
         for i in range(n):
             out[i] += dx * (vdw / (3.0 * h[i] ** 3) + spring * (h[i] - length))

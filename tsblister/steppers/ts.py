@@ -30,8 +30,6 @@ Defaults are set here and everything can be overridden from an options file
   it stops contracting (`NewtonTest`), not only at -snes_max_it.
 """
 
-import math
-
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -42,6 +40,7 @@ from ..model import Blister
 from ..noise import PositivityError, dyadic_step, make_noise, next_step
 from ..options import InputError
 from ..run import Interrupted, RunStopped
+from ..schedule import save_times
 
 ONE_STEP = (PETSc.TS.Type.THETA, PETSc.TS.Type.BEULER, PETSc.TS.Type.CN)
 
@@ -455,7 +454,7 @@ class TSStepper:
         ts.setTime(t0)
         ts.setStepNumber(step0)
         ts.setTimeStep(dt0)
-        ts.setMaxTime(end_time(p))
+        ts.setMaxTime(save_times(p)[-1])  # t_end, whole noise intervals when N > 0
         self._counted = counted
 
     def advance(self, after_step):
@@ -552,13 +551,6 @@ class TSStepper:
 
     def describe(self):
         return f"mobility={self.params['mobility']} ts={self.ts.getType()}"
-
-
-def end_time(params):
-    """t_end, rounded up to whole noise intervals when N > 0."""
-    if params["N"] > 0:
-        return math.ceil(params["t_end"] / params["dt"] - 1e-9) * params["dt"]
-    return params["t_end"]
 
 
 def _reason_name(reason):

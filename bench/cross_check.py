@@ -3,6 +3,7 @@
 <H> of each with its standard error, and the difference realization by realization.
 
     python bench/cross_check.py --realizations 160 --t-end 1e-3
+    python bench/cross_check.py --realizations 80 --out out/cross_check_N4 -- -blister_N 4
 """
 
 import argparse
@@ -18,7 +19,7 @@ def run(out, args, *extra):
         return float("nan")
     return tsblister(args.ranks, "-options_file", ROOT / args.options, "-blister_realizations",
                      args.realizations, "-blister_t_end", repr(args.t_end), "-blister_quiet",
-                     "-blister_output", out, *extra)
+                     "-blister_output", out, *args.extra, *extra)
 
 
 def main():
@@ -28,6 +29,7 @@ def main():
     ap.add_argument("--t-end", type=float, default=1e-3)
     ap.add_argument("--ranks", type=int, default=2)
     ap.add_argument("--out", default="out/cross_check", help="outputs (kept: a rerun reads them)")
+    ap.add_argument("extra", nargs="*", help="more tsblister options for both (after --)")
     args = ap.parse_args()
     out = ROOT / args.out
     os.makedirs(out, exist_ok=True)
@@ -37,7 +39,8 @@ def main():
     with h5py.File(out / "exact.h5", "r") as fa, h5py.File(out / "ts.h5", "r") as fb:
         a, b, t = fa["ensemble"], fb["ensemble"], fa["diagnostics/t"][:]
         M = a["R"].shape[0]
-        print(f"{args.options}, {M} realizations on the same paths; exact midpoint "
+        print(f"{args.options} {' '.join(args.extra)}, {M} realizations on the same paths; "
+              "exact midpoint "
               f"{walls[0]:.0f} s (rejected steps {a['rejections'][:, -1].sum():.0f}), "
               f"ts_midpoint {walls[1]:.0f} s (refined steps {b['snes_failures'][:, -1].sum():.0f})\n")
         print("| t | quantity | exact midpoint | ts_midpoint | paired difference | relative |")

@@ -115,8 +115,9 @@ OPTIONS = (
            "midpoint (implicit-midpoint proposal, 1D pinned only, converged in dt) or "
            "metropolis (frozen-mobility proposal, any grid); TS schemes: ts_midpoint (the "
            "implicit midpoint step in TSTHETA, noise and mobility at the stage, refined on "
-           "the Brownian bridge where it fails), implicit (Crank-Nicolson, frozen increment "
-           "as a source) or explicit (added after the step); auto: midpoint in 1D pinned, "
+           "the Brownian bridge where it fails; not exact, and biased where the noise is "
+           "strong and its modes stiff: docs/noise.md), implicit (Crank-Nicolson, frozen "
+           "increment as a source) or explicit (added after the step); auto: midpoint in 1D pinned, "
            "ts_midpoint in 2D, metropolis in 1D periodic",
            choices=("auto", "midpoint", "metropolis", "ts_midpoint", "implicit", "explicit"),
            role="stream"),

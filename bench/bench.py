@@ -18,6 +18,10 @@
    and standard error over the pairs, per interval and per Newton iteration, and with
    321^2 also at the dt that gives it the relative noise of 81^2. The growth line of part 1
    compares single short runs (10 and 3 steps), whose times vary by up to 25%.
+5. The 2D default noisy step, ts_midpoint (N = 1, 1 rank), per noise interval with its
+   refinements: 41^2 at Figure 2's dt (2e-7 on the path of 1.6e-6), 81^2 at the same dt and
+   at 2e-7/16, the same relative noise, in rounds that alternate the three runs; median,
+   minimum and maximum over the rounds.
 
 Each case runs in its own process (bench/case.py) with a time limit; a case that fails or
 runs out of time is reported as such in the table, not left out.
@@ -58,6 +62,9 @@ GRIDS = {1: [101, 201, 401, 801], 2: [41, 81, 161, 321]}
 STEPS = {101: 200, 201: 200, 401: 200, 801: 200, 41: 20, 81: 10, 161: 5, 321: 3}
 QUICK = dict(grids={1: [101], 2: [41]}, steps={101: 20, 41: 3})
 GROWTH = ((81, 321), {81: 30, 321: 13}, 5)  # part 4: grids, noise intervals, pairs
+# part 5: (nodes, dt, noise intervals) of the ts_midpoint runs, and the rounds
+MIDPOINT = (((41, 2e-7, 60), (81, 2e-7, 30), (81, 2e-7 / 16, 30)), 7)
+PARTS = [1, 2, 3, 4, 5]
 
 
 def growth_exponent(cost_lo, cost_hi, lo, hi, dim):
@@ -288,23 +295,72 @@ def section_growth(quick, timeout):
     return lines
 
 
+def midpoint_args(n, dt, intervals):
+    """A 2D ts_midpoint run of `intervals` noise intervals after a warm-up one, on the
+    Brownian path of 8 dt (Figure 2's 1.6e-6 at dt = 2e-7); the later options win."""
+    return noisy_args(2, n, intervals, dt) + ["-blister_noise_scheme", "ts_midpoint",
+                                              "-blister_noise_dt", 8 * dt]
+
+
+def section_midpoint(quick, timeout):
+    """Part 5: the ts_midpoint step, per noise interval (a refined interval takes more
+    steps), in rounds that alternate the runs, so a drift of the machine's speed reaches
+    every run alike."""
+    runs, rounds = (((21, 1.6e-6, 5), (41, 2e-7, 5)), 2) if quick else MIDPOINT
+    lines = ["### 2D noisy step of ts_midpoint, the 2D default (N = 1, 1 rank): ms per noise "
+             f"interval, median (min to max) of {rounds} rounds alternating the runs", "",
+             "| grid | dt | intervals | ms per interval | Newton per interval | Krylov per "
+             "interval | refined intervals |", "|---|---|---|---|---|---|---|"]
+    ms = {run: [] for run in runs}
+    last = {}
+    for _ in range(rounds):
+        for run in runs:
+            n, dt, intervals = run
+            res = run_case(midpoint_args(n, dt, intervals), timeout=timeout)
+            if "error" not in res:
+                per = res["steps"] / intervals
+                ms[run].append(res["ms_per_step"] * per)
+                last[run] = (res["newton_per_step"] * per, res["krylov_per_step"] * per,
+                             res["steps"] - intervals)
+    for run in runs:
+        n, dt, intervals = run
+        if not ms[run]:
+            lines.append(f"| {n}^2 | {dt:g} | {intervals} | failed | | | |")
+        else:
+            v = ms[run]
+            newton, krylov, refined = last[run]
+            lines.append(f"| {n}^2 | {dt:g} | {intervals} | {np.median(v):.3g} ({min(v):.3g} "
+                         f"to {max(v):.3g}) | {newton:.2f} | {krylov:.1f} | {refined} |")
+        print(lines[-1], flush=True)
+    lines.append("")
+    return lines
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small grids, few steps")
     parser.add_argument("--out", default=str(ROOT / "docs/performance.md"),
                         help="markdown file for the tables ('-': stdout only)")
     parser.add_argument("--timeout", type=float, default=150, help="seconds per case")
+    parser.add_argument("--parts", type=int, nargs="+", default=PARTS, choices=PARTS,
+                        help="the parts to run (the list above)")
     a = parser.parse_args(argv)
     grids = QUICK["grids"] if a.quick else GRIDS
     steps = QUICK["steps"] if a.quick else STEPS
     started = time.perf_counter()
-    command = "python bench/bench.py" + (" --quick" if a.quick else "")
+    chosen = sorted(set(a.parts))
+    command = "python bench/bench.py" + (" --quick" if a.quick else "") + \
+        ("" if chosen == PARTS else " --parts " + " ".join(map(str, chosen)))
     head = [f"Command: `{command}`; {datetime.date.today().isoformat()}, {os.cpu_count()} cores "
             f"({platform.processor() or platform.machine()}), Python {platform.python_version()}.",
             ""]
     print("\n".join(head), flush=True)
-    body = (section_steps(grids, steps, a.timeout) + section_scipy(a.quick, 3 * a.timeout)
-            + section_ranks(a.quick, a.timeout) + section_growth(a.quick, a.timeout))
+    parts = {1: lambda: section_steps(grids, steps, a.timeout),
+             2: lambda: section_scipy(a.quick, 3 * a.timeout),
+             3: lambda: section_ranks(a.quick, a.timeout),
+             4: lambda: section_growth(a.quick, a.timeout),
+             5: lambda: section_midpoint(a.quick, a.timeout)}
+    body = [line for k in chosen for line in parts[k]()]
     total = f"Benchmark wall time: {time.perf_counter() - started:.0f} s."
     print(total)
     if a.out != "-":

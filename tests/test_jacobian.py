@@ -12,6 +12,7 @@ on 1 and 2 ranks, and the same H(t) with -blister_jacobian fd and analytic.
 import re
 
 import h5py
+import numba
 import numpy as np
 import pytest
 from petsc4py import PETSc
@@ -159,14 +160,18 @@ def test_wrong_derivative_is_caught(petsc_options, monkeypatch, dim, wrong):
     model = build(petsc_options, dim, "pinned", mobility, vdw=2.0, N=8)
     U = with_noise(model, state(model, "noisy"))
     assert compare(model, U) <= 1.0
-    if wrong.startswith("mobility"):
-        right = jacobian.mobility_derivatives
-        monkeypatch.setattr(jacobian, "mobility_derivatives",
-                            lambda kind: (lambda m, ma, mb: (m, _scaled(ma, 1.01), mb))(*right(kind)))
-    elif wrong.startswith("ito"):
-        right = jacobian.skew_derivatives
-        monkeypatch.setattr(jacobian, "skew_derivatives",
-                            lambda kind: (lambda sa, sb: (_scaled(sa, 1.01), sb))(*right(kind)))
+    if wrong.startswith(("mobility", "ito")):
+        # The face terms are compiled (jacobian._face_kernel): a helper with one derivative
+        # 1% off, and a fresh kernel that compiles against it.
+        name = "mobility_point" if wrong.startswith("mobility") else "skew_point"
+        right = getattr(jacobian, name)
+
+        @numba.njit
+        def off(a, b, entropy):
+            values = right(a, b, entropy)
+            return (values[0], 1.01 * values[1]) + values[2:]
+        monkeypatch.setattr(jacobian, name, off)
+        monkeypatch.setattr(jacobian, "_face_kernel", numba.njit(jacobian._face_kernel.py_func))
     elif wrong == "adhesion":
         monkeypatch.setattr(jacobian, "adhesion_derivative",
                             _scaled(jacobian.adhesion_derivative, 1.01))

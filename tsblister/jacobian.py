@@ -10,12 +10,15 @@ The sparsity pattern is built once, in DMDA ghosted-local indices, as COO entrie
 repeat (PETSc sums repeated entries): each face contributes its own entries to its two nodes'
 h rows. Explicit zeros complete the DMDA's full stencil, the pattern of the FD matrix (LU is
 about twice as slow on the sparser exact pattern), unless -blister_jacobian_pattern exact
-leaves them out (multigrid). Every call then only computes the values with numpy and hands
-them to Mat.setValuesCOO. Only owned rows are assembled; columns may be ghost nodes.
+leaves them out (multigrid). Every call then only computes the values and hands them to
+Mat.setValuesCOO (AIJ) or, in 3 x 3 node blocks, to Mat.setValuesBlockedCSR (BAIJ, 2D); the
+face terms are compiled (`_face_kernel`), the rest is numpy. Only owned rows are assembled;
+columns may be ghost nodes.
 The NaN domain check of the residual (h <= 0) has no derivative and is ignored.
 """
 
 import numpy as np
+from numba import njit
 from petsc4py import PETSc
 
 from .grid import H, PSI, P
@@ -36,14 +39,46 @@ def mobility_derivatives(kind):
     raise ValueError(kind)
 
 
-def skew_derivatives(kind):
-    """(ds/da, ds/db) of model.mobility_skew s(a, b) = dm/da - dm/db."""
-    if kind == "arithmetic":
-        return lambda a, b: 3.0 * a, lambda a, b: -3.0 * b
-    if kind == "entropy":
-        return (lambda a, b: 4.0 * b * (b * b - 2.0 * a * b - a * a) / (a + b) ** 2,
-                lambda a, b: 4.0 * a * (b * b + 2.0 * a * b - a * a) / (a + b) ** 2)
-    raise ValueError(kind)
+@njit(cache=True)
+def mobility_point(a, b, entropy):
+    """(m, dm/da, dm/db) of model.mobility at one face, compiled (`mobility_derivatives`)."""
+    if entropy:
+        s = a + b
+        return (2.0 * a * a * b * b / s, 2.0 * a * b * b * (a + 2.0 * b) / (s * s),
+                2.0 * a * a * b * (b + 2.0 * a) / (s * s))
+    return 0.5 * (a ** 3 + b ** 3), 1.5 * a * a, 1.5 * b * b
+
+
+@njit(cache=True)
+def skew_point(a, b, entropy):
+    """(ds/da, ds/db) of model.mobility_skew s = dm/da - dm/db at one face, compiled."""
+    if entropy:
+        s2 = (a + b) * (a + b)
+        return (4.0 * b * (b * b - 2.0 * a * b - a * a) / s2,
+                4.0 * a * (b * b + 2.0 * a * b - a * a) / s2)
+    return 3.0 * a, -3.0 * b
+
+
+@njit(cache=True)
+def _face_kernel(h_lo, h_hi, p_lo, p_hi, inv_dx, entropy, ito, xi, rate, out):
+    """out[0], out[1], out[2] = dQ/dh_lo, dQ/dh_hi, dQ/dp_hi on (2D) face arrays: the flux
+    m (p_hi - p_lo)/dx, the Ito drift's ito s/dx and ts_midpoint's rate xi sqrt(m) (rate 0:
+    none). One pass over the faces: the numpy form took a dozen temporaries a term."""
+    for i in range(h_lo.shape[0]):
+        for j in range(h_lo.shape[1]):
+            a, b = h_lo[i, j], h_hi[i, j]
+            m, m_a, m_b = mobility_point(a, b, entropy)
+            grad = (p_hi[i, j] - p_lo[i, j]) * inv_dx
+            lo, hi = m_a * grad, m_b * grad
+            if ito != 0.0:
+                s_a, s_b = skew_point(a, b, entropy)
+                lo += ito * inv_dx * s_a
+                hi += ito * inv_dx * s_b
+            if rate != 0.0 and xi[i, j] != 0.0:
+                half = rate * xi[i, j] / (2.0 * np.sqrt(m))
+                lo += half * m_a
+                hi += half * m_b
+            out[0, i, j], out[1, i, j], out[2, i, j] = lo, hi, m * inv_dx
 
 
 def adhesion_derivative(h, vdw, spring):
@@ -62,6 +97,9 @@ def fade_derivative(h, h0, floor):
         scale = np.where(h0 > 0, 1.0 / (floor * h0), 0.0)
     s = h * scale
     return np.where((s > 0) & (s < 1), scale, 0.0)
+
+
+NO_NOISE = np.zeros((1, 1))  # _face_kernel's xi without the stage noise
 
 
 def _shifted(a, axis, offset):
@@ -84,8 +122,7 @@ class AnalyticJacobian:
         self.assembled, self.shift = 0, None
         self.grid = g = problem.grid
         self.dim = g.dim
-        self.m, self.m_a, self.m_b = mobility_derivatives(problem.params["mobility"])
-        self.s_a, self.s_b = skew_derivatives(problem.params["mobility"])
+        self.entropy = problem.params["mobility"] == "entropy"
         self.local = g.da.createLocalVec()
         # Local node index of every node of the padded ghosted block; -1 on the padding
         # at a physical boundary, which the DMDA's local vector does not hold.
@@ -132,40 +169,16 @@ class AnalyticJacobian:
         c = node[core]
         every = self.owned[core]
         inner = self.interior[core]
-        h, psi, p = gu[..., H], gu[..., PSI], gu[..., P]
+        h = gu[..., H]
         # d/dUdot of the h rows (interior and boundary), and the unit diagonals of psi, p.
         yield H, c, every, H, c, shift
         yield PSI, c, every, PSI, c, 1.0
         yield P, c, every, P, c, 1.0
-        # h rows: -D(Q) with the face quantity Q = m(h_lo, h_hi)(p_hi - p_lo)/dx + noise
-        # + the Ito drift's (N^2/(2 dV)) s(h_lo, h_hi)/dx.
-        noise = self._noise()
-        ito = 0.5 * self.problem.params["N"] ** 2 / g.dV * self.problem.ito_scale \
-            if self.problem.ito else 0.0
-        for axis in range(dim):
+        # h rows: -D(Q) of the face quantity Q (`_face_derivatives`).
+        for axis, (dq_dh_lo, dq_dh_hi, dq_dp_hi) in enumerate(self._face_derivatives(gu)):
             dx = s[dim - 1 - axis]
             n_lo, n_hi = _pair(node, axis, dim)
             ok_lo, ok_hi = _pair(self.interior, axis, dim)
-            h_lo, h_hi = _pair(h, axis, dim)
-            p_lo, p_hi = _pair(p, axis, dim)
-            grad = (p_hi - p_lo) / dx
-            dq_dh_lo = self.m_a(h_lo, h_hi) * grad
-            dq_dh_hi = self.m_b(h_lo, h_hi) * grad
-            dq_dp_hi = self.m(h_lo, h_hi) / dx
-            if ito:
-                dq_dh_lo = dq_dh_lo + ito / dx * self.s_a(h_lo, h_hi)
-                dq_dh_hi = dq_dh_hi + ito / dx * self.s_b(h_lo, h_hi)
-            if isinstance(noise, MidpointNoise):  # rate xi sqrt(m(h_lo, h_hi))
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    half = np.where(noise.xi[axis] != 0, noise.rate * noise.xi[axis] /
-                                    (2.0 * np.sqrt(self.m(h_lo, h_hi))), 0.0)
-                dq_dh_lo = dq_dh_lo + half * self.m_a(h_lo, h_hi)
-                dq_dh_hi = dq_dh_hi + half * self.m_b(h_lo, h_hi)
-            elif noise is not None:
-                q = noise[1][axis]
-                r_lo, r_hi = _pair(fade_derivative(h, noise[0], noise[2]), axis, dim)
-                dq_dh_lo = dq_dh_lo + np.where(q > 0, 0.0, q * r_lo)
-                dq_dh_hi = dq_dh_hi + np.where(q > 0, q * r_hi, 0.0)
             o = self.open[axis]
             for rows, ok, sign in ((n_lo, ok_lo, -1.0 / dx), (n_hi, ok_hi, 1.0 / dx)):
                 yield H, rows, ok & o, H, n_lo, sign * dq_dh_lo
@@ -188,6 +201,32 @@ class AnalyticJacobian:
         # Pinned boundary: p rows p - p(inward neighbour) (psi and h rows are diagonals).
         if g.boundary_slabs:
             yield P, c, self.boundary_core, P, self.neighbour, -1.0
+
+    def _face_derivatives(self, gu):
+        """Per axis, (dQ/dh_lo, dQ/dh_hi, dQ/dp_hi = -dQ/dp_lo) of the face quantity
+        Q = m(h_lo, h_hi)(p_hi - p_lo)/dx + noise + the Ito drift's (N^2/(2 dV)) s/dx."""
+        g, dim, s = self.grid, self.dim, self.grid.spacing
+        h, p = gu[..., H], gu[..., P]
+        noise = self._noise()
+        ito = 0.5 * self.problem.params["N"] ** 2 / g.dV * self.problem.ito_scale \
+            if self.problem.ito else 0.0
+        as_2d = (lambda a: a[None, :]) if dim == 1 else (lambda a: a)
+        for axis in range(dim):
+            h_lo, h_hi = _pair(h, axis, dim)
+            p_lo, p_hi = _pair(p, axis, dim)
+            out = np.empty((3,) + h_lo.shape)
+            xi, rate = ((as_2d(noise.xi[axis]), noise.rate)
+                        if isinstance(noise, MidpointNoise) else (NO_NOISE, 0.0))
+            _face_kernel(as_2d(h_lo), as_2d(h_hi), as_2d(p_lo), as_2d(p_hi),
+                         1.0 / s[dim - 1 - axis], self.entropy, ito, xi, rate,
+                         out.reshape((3,) + as_2d(h_lo).shape))
+            dq_dh_lo, dq_dh_hi, dq_dp_hi = out
+            if noise is not None and not isinstance(noise, MidpointNoise):
+                q = noise[1][axis]
+                r_lo, r_hi = _pair(fade_derivative(h, noise[0], noise[2]), axis, dim)
+                dq_dh_lo += np.where(q > 0, 0.0, q * r_lo)
+                dq_dh_hi += np.where(q > 0, q * r_hi, 0.0)
+            yield dq_dh_lo, dq_dh_hi, dq_dp_hi
 
     def _noise(self):
         """The MidpointNoise of ts_midpoint, or (h at the interval start, frozen face fluxes,
@@ -239,19 +278,91 @@ class AnalyticJacobian:
         self.matrix.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
 
     def _block_pattern(self):
-        """-dm_mat_type baij (2D): the COO entries as 3 x 3 node blocks in local block CSR;
-        `slot` sends every entry to its place in the values (block after block, each row
-        major) of Mat.setValuesBlockedLocalCSR. BAIJ factors and solves about twice as
-        fast as AIJ (docs/performance.md)."""
+        """-dm_mat_type baij (2D): the pattern as 3 x 3 node blocks in block CSR, and the
+        values computed block-wise into a dense array B[row field, column field, star point,
+        owned node] over the star (the node, then -1 and +1 along each axis): the entries
+        that do not depend on the state (`_blocks`' scalars: unit diagonals, Laplacians,
+        pinned p rows) are set once, `block_values` adds the h rows' face terms, the shift
+        and the adhesion, and `from_star` picks the pattern's blocks from B in CSR order.
+        BAIJ factors and solves about twice as fast as AIJ (docs/performance.md)."""
         nodes = self.node.max() + 1
-        blocks, block = np.unique((self.rows // 3) * nodes + self.cols // 3,
-                                  return_inverse=True)
-        counts = np.bincount(blocks // nodes, minlength=nodes)
-        self.csr_i = np.concatenate(([0], np.cumsum(counts))).astype(PETSc.IntType)
-        self.csr_j = (blocks % nodes).astype(PETSc.IntType)
+        keys, block = np.unique((self.rows // 3) * nodes + self.cols // 3, return_inverse=True)
+        core = (slice(1, -1),) * self.dim
+        # Owned rows in global block indices (the rank's contiguous range, in the order of
+        # its local nodes): Mat.setValuesBlockedCSR inserts block by block, and global
+        # indices spare every insertion the local-to-global map (half the time at 81^2).
+        owned = self.node[core].ravel().astype(PETSc.IntType)
+        counts = np.bincount(keys // nodes, minlength=nodes)
+        if counts.sum() != counts[owned].sum():
+            raise RuntimeError("analytic Jacobian: a block row off the owned nodes")
+        self.csr_i = np.concatenate(([0], np.cumsum(counts[owned]))).astype(PETSc.IntType)
+        lgmap = self.matrix.getLGMap()[0]
+        start = self.matrix.getOwnershipRange()[0] // 3
+        if np.any(lgmap.applyBlock(owned) != start + np.arange(owned.size)):
+            raise RuntimeError("analytic Jacobian: owned rows out of the global order")
+        self.csr_j = lgmap.applyBlock((keys % nodes).astype(PETSc.IntType))
+        star = [self.node[core]] + [_shifted(self.node, axis, offset)
+                                    for axis in range(self.dim) for offset in (-1, 1)]
+        self.from_star = np.full(keys.size, -1)
+        for k, nb in enumerate(star):
+            ok = nb.ravel() >= 0
+            key = owned[ok] * nodes + nb.ravel()[ok]
+            at = np.searchsorted(keys, key)
+            found = (at < keys.size) & (keys[np.minimum(at, keys.size - 1)] == key)
+            if np.any(self.from_star[at[found]] >= 0):
+                raise RuntimeError("analytic Jacobian: two star points share a block")
+            self.from_star[at[found]] = k * owned.size + np.flatnonzero(ok)[found]
+        if np.any(self.from_star < 0):
+            raise RuntimeError("analytic Jacobian: a block off the star")
+        self.B = np.zeros((3, 3, len(star)) + self.grid.owned_shape[:-1])
         real = self.rows.size - self.n_zeros  # the explicit zeros come last
-        self.slot = (9 * block + 3 * (self.rows % 3) + self.cols % 3)[:real]
-        self.nvalues = 9 * blocks.size
+        at = (3 * (self.rows[:real] % 3) + self.cols[:real] % 3) * (len(star) * owned.size) \
+            + self.from_star[block[:real]]
+        static = np.zeros(self.B.size)
+        first = 0
+        for (*_, v), idx in zip(self._blocks(np.ones(self.node.shape + (3,)), 0.0), self.keep):
+            if np.ndim(v) == 0:
+                np.add.at(static, at[first:first + idx.size], v)
+            first += idx.size
+        self.static = static.reshape(self.B.shape)
+        # Row weights of the face terms: an owned node is the upper node of the face below
+        # it (faces[:-1] along the axis) and the lower node of the face above (faces[1:]).
+        inner = self.interior[core]
+        self.face_weights = []
+        for axis in range(self.dim):
+            dx = self.grid.spacing[self.dim - 1 - axis]
+            below, above = self._halves(self.open[axis], axis)
+            self.face_weights.append(((inner & below) / dx, (inner & above) / dx))
+
+    def _halves(self, faces, axis):
+        """The face array's faces below and above each owned node along `axis`."""
+        lo = [slice(None)] * self.dim
+        hi = [slice(None)] * self.dim
+        lo[axis], hi[axis] = slice(0, -1), slice(1, None)
+        return faces[tuple(lo)], faces[tuple(hi)]
+
+    def block_values(self, gu, shift):
+        """The 3 x 3 blocks of J at the ghosted state gu, in the pattern's CSR order."""
+        B = self.B
+        np.copyto(B, self.static)
+        B[H, H, 0] += shift
+        for axis, derivatives in enumerate(self._face_derivatives(gu)):
+            down, up = 1 + 2 * axis, 2 + 2 * axis  # star points -1 and +1 along the axis
+            w_below, w_above = self.face_weights[axis]
+            (lo_b, lo_a), (hi_b, hi_a), (p_b, p_a) = (self._halves(d, axis)
+                                                       for d in derivatives)
+            B[H, H, 0] += w_below * hi_b - w_above * lo_a
+            B[H, H, down] += w_below * lo_b
+            B[H, H, up] -= w_above * hi_a
+            B[H, P, 0] += w_below * p_b + w_above * p_a
+            B[H, P, down] -= w_below * p_b
+            B[H, P, up] -= w_above * p_a
+        core = (slice(1, -1),) * self.dim
+        vdw, spring, _ = self.problem.adhesion
+        slope = adhesion_derivative(gu[core + (H,)], vdw, spring)
+        if np.ndim(slope):  # a constant one (springs alone) is among the static entries
+            B[P, H, 0] -= self.interior[core] * slope
+        return np.ascontiguousarray(B.reshape(9, -1)[:, self.from_star].T)
 
     def values(self, gu, shift):
         """The COO values at the ghosted (padded) state gu, in the order of the pattern,
@@ -269,13 +380,11 @@ class AnalyticJacobian:
     def assemble(self, U, shift, mat):
         """Write J(U) + shift dF/dUdot into `mat` (a matrix of this pattern)."""
         gu = self.grid.ghosted(U, self.local)
-        values = self.values(gu, shift)
         if self.blocked:
-            blocks = np.bincount(self.slot, values[:self.slot.size], self.nvalues)
-            mat.setValuesBlockedLocalCSR(self.csr_i, self.csr_j, blocks)
+            mat.setValuesBlockedCSR(self.csr_i, self.csr_j, self.block_values(gu, shift))
             mat.assemble()
         else:
-            mat.setValuesCOO(values, addv=PETSc.InsertMode.INSERT_VALUES)
+            mat.setValuesCOO(self.values(gu, shift), addv=PETSc.InsertMode.INSERT_VALUES)
 
     def __call__(self, ts, t, U, Udot, shift, J, Pmat):
         """TS IJacobian callback. With a separate preconditioner matrix (-blister_pc_rebuild_its)

@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit
 
 from ..banded import lu_factor, lu_solve, lu_width
+from ..jacobian import mobility_point, skew_point
 from ..options import InputError
 from .metropolis import Metropolis
 
@@ -44,26 +45,6 @@ def constant_band(lattice):
     band = np.zeros((K.shape[0], 2 * KL + 1))
     np.add.at(band, (K.row, KL + K.col - K.row), K.data)
     return band
-
-
-@njit(cache=True)
-def _mobility(a, b, entropy):
-    """(m, dm/da, dm/db) of model.mobility (jacobian.mobility_derivatives)."""
-    if entropy:
-        s = a + b
-        return (2.0 * a * a * b * b / s, 2.0 * a * b * b * (a + 2.0 * b) / (s * s),
-                2.0 * a * a * b * (b + 2.0 * a) / (s * s))
-    return 0.5 * (a ** 3 + b ** 3), 1.5 * a * a, 1.5 * b * b
-
-
-@njit(cache=True)
-def _skew(a, b, entropy):
-    """(ds/da, ds/db) of s = dm/da - dm/db (jacobian.skew_derivatives)."""
-    if entropy:
-        s2 = (a + b) * (a + b)
-        return (4.0 * b * (b * b - 2.0 * a * b - a * a) / s2,
-                4.0 * a * (b * b + 2.0 * a * b - a * a) / s2)
-    return 3.0 * a, -3.0 * b
 
 
 class Model:
@@ -154,7 +135,7 @@ def _noise_of(base, w, fixed, s, flags, hb, eg, psi, x, parts):
     _energy_gradient(hb, fixed, s, psi, eg)
     ito = 0.5 * dt * kT * inv * inv if flags[0] else 0.0
     for f in range(n - 1):
-        m, m_a, m_b = _mobility(hb[f], hb[f + 1], flags[1])
+        m, m_a, m_b = mobility_point(hb[f], hb[f + 1], flags[1])
         D = m * inv
         g = (eg[f + 1] - eg[f]) * inv
         r = w[f] + dt * D * g - ito * (m_b - m_a)
@@ -178,7 +159,7 @@ def _jacobian(hb, s, flags, band, parts, ab):
         c = u * (dt * g - 0.5 * r / D) / dx
         lo, hi = c * m_a, c * m_b
         if flags[0]:
-            sa, sb = _skew(hb[f], hb[f + 1], flags[1])
+            sa, sb = skew_point(hb[f], hb[f + 1], flags[1])
             q = 0.5 * dt * kT * u / (dx * dx)
             lo += q * sa
             hi += q * sb

@@ -20,8 +20,9 @@
    compares single short runs (10 and 3 steps), whose times vary by up to 25%.
 5. The 2D default noisy step, ts_midpoint (N = 1, 1 rank), per noise interval with its
    refinements: 41^2 at Figure 2's dt (2e-7 on the path of 1.6e-6), 81^2 at the same dt and
-   at 2e-7/16, the same relative noise, in rounds that alternate the three runs; median,
-   minimum and maximum over the rounds.
+   at 2e-7/16, the same relative noise, and 321^2 at 2e-7/16/256, with the default stack
+   and with multigrid, in rounds that alternate the runs; median, minimum and maximum over
+   the rounds, and the growth from 81^2 to 321^2 at the same relative noise.
 
 Each case runs in its own process (bench/case.py) with a time limit; a case that fails or
 runs out of time is reported as such in the table, not left out.
@@ -62,8 +63,12 @@ GRIDS = {1: [101, 201, 401, 801], 2: [41, 81, 161, 321]}
 STEPS = {101: 200, 201: 200, 401: 200, 801: 200, 41: 20, 81: 10, 161: 5, 321: 3}
 QUICK = dict(grids={1: [101], 2: [41]}, steps={101: 20, 41: 3})
 GROWTH = ((81, 321), {81: 30, 321: 13}, 5)  # part 4: grids, noise intervals, pairs
-# part 5: (nodes, dt, noise intervals) of the ts_midpoint runs, and the rounds
-MIDPOINT = (((41, 2e-7, 60), (81, 2e-7, 30), (81, 2e-7 / 16, 30)), 7)
+# part 5: (nodes, dt, noise intervals, stack) of the ts_midpoint runs, and the rounds; the
+# last two of a stack are a pair at the same relative noise (dt scaled as dx^4)
+MIDPOINT = (((41, 2e-7, 60, "default"), (81, 2e-7, 30, "default"),
+             (81, 2e-7 / 16, 30, "default"), (321, 2e-7 / 16 / 256, 6, "default"),
+             (81, 2e-7 / 16, 30, "MG (Galerkin)"), (321, 2e-7 / 16 / 256, 6, "MG (Galerkin)")),
+            5)
 PARTS = [1, 2, 3, 4, 5]
 
 
@@ -305,32 +310,57 @@ def midpoint_args(n, dt, intervals):
 def section_midpoint(quick, timeout):
     """Part 5: the ts_midpoint step, per noise interval (a refined interval takes more
     steps), in rounds that alternate the runs, so a drift of the machine's speed reaches
-    every run alike."""
-    runs, rounds = (((21, 1.6e-6, 5), (41, 2e-7, 5)), 2) if quick else MIDPOINT
+    every run alike; then the growth of that cost from the first grid of a stack to its
+    last at the same relative noise (dt scaled as dx^4), per interval and per Newton
+    iteration, one exponent a round (the last two runs of each stack)."""
+    runs, rounds = (((21, 1.6e-6, 5, "default"), (41, 2e-7, 5, "default"),
+                     (41, 2e-7 / 16, 5, "default"), (81, 2e-7 / 256, 3, "default")), 2) \
+        if quick else MIDPOINT
     lines = ["### 2D noisy step of ts_midpoint, the 2D default (N = 1, 1 rank): ms per noise "
              f"interval, median (min to max) of {rounds} rounds alternating the runs", "",
-             "| grid | dt | intervals | ms per interval | Newton per interval | Krylov per "
-             "interval | refined intervals |", "|---|---|---|---|---|---|---|"]
+             "| grid | dt | stack | intervals | ms per interval | Newton per interval | Krylov "
+             "per interval | refined intervals |", "|---|---|---|---|---|---|---|---|"]
     ms = {run: [] for run in runs}
+    newton = {run: [] for run in runs}
     last = {}
     for _ in range(rounds):
         for run in runs:
-            n, dt, intervals = run
-            res = run_case(midpoint_args(n, dt, intervals), timeout=timeout)
+            n, dt, intervals, stack = run
+            res = run_case(midpoint_args(n, dt, intervals) + STACKS[stack], timeout=timeout)
             if "error" not in res:
                 per = res["steps"] / intervals
                 ms[run].append(res["ms_per_step"] * per)
-                last[run] = (res["newton_per_step"] * per, res["krylov_per_step"] * per,
-                             res["steps"] - intervals)
+                newton[run].append(res["newton_per_step"] * per)
+                last[run] = (res["krylov_per_step"] * per, res["steps"] - intervals)
+            else:
+                ms[run].append(float("nan"))
+                newton[run].append(float("nan"))
     for run in runs:
-        n, dt, intervals = run
-        if not ms[run]:
-            lines.append(f"| {n}^2 | {dt:g} | {intervals} | failed | | | |")
+        n, dt, intervals, stack = run
+        v = [x for x in ms[run] if x == x]
+        if not v:
+            lines.append(f"| {n}^2 | {dt:.4g} | {stack} | {intervals} | failed | | | |")
         else:
-            v = ms[run]
-            newton, krylov, refined = last[run]
-            lines.append(f"| {n}^2 | {dt:g} | {intervals} | {np.median(v):.3g} ({min(v):.3g} "
-                         f"to {max(v):.3g}) | {newton:.2f} | {krylov:.1f} | {refined} |")
+            krylov, refined = last[run]
+            lines.append(f"| {n}^2 | {dt:.4g} | {stack} | {intervals} | {np.median(v):.3g} "
+                         f"({min(v):.3g} to {max(v):.3g}) | {np.nanmedian(newton[run]):.2f} | "
+                         f"{krylov:.1f} | {refined} |")
+        print(lines[-1], flush=True)
+    lines.append("")
+    for stack in dict.fromkeys(run[3] for run in runs):
+        own = [run for run in runs if run[3] == stack]
+        if len(own) < 2:
+            continue
+        lo, hi = own[-2:]
+        if not np.isclose(lo[1] * ((lo[0] - 1) / (hi[0] - 1)) ** 4, hi[1], rtol=1e-9):
+            continue  # not a pair at the same relative noise
+        per_interval = [growth_exponent(a, b, lo[0], hi[0], 2) for a, b in zip(ms[lo], ms[hi])]
+        per_newton = [growth_exponent(a / na, b / nb, lo[0], hi[0], 2) for a, b, na, nb in
+                      zip(ms[lo], ms[hi], newton[lo], newton[hi])]
+        lines.append(f"- {stack}: from {lo[0]}^2 to {hi[0]}^2 at the same relative noise the "
+                     "cost grows as (unknowns)^p, p per interval "
+                     f"{', '.join(f'{x:.2f}' for x in per_interval)}, per Newton iteration "
+                     f"{', '.join(f'{x:.2f}' for x in per_newton)} (one a round).")
         print(lines[-1], flush=True)
     lines.append("")
     return lines

@@ -22,7 +22,7 @@ from petsc4py import PETSc
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tsblister.noise import face_normals  # noqa: E402
-from tsblister.options import read_options  # noqa: E402
+from tsblister.options import read_petsc_options  # noqa: E402
 from tsblister.steppers import midpoint as mp  # noqa: E402
 from tsblister.steppers.batched import BatchedStepper  # noqa: E402
 
@@ -33,16 +33,12 @@ class Unadjusted:
     """The unadjusted step of options/n8.opts (dt, N) on the exact scheme's kernels."""
 
     def __init__(self, dt, N=None):
-        opts = {}
-        for line in open(Path(__file__).resolve().parents[1] / "options/n8.opts"):
-            words = line.split("#")[0].split()
-            if words:
-                opts[words[0][1:]] = words[1] if len(words) > 1 else ""
-        PETSc.Options()["da_grid_x"] = opts.pop("da_grid_x")
+        opts = PETSc.Options()  # PETSc reads the options file, as for a run
+        opts.insertString(f"-options_file {Path(__file__).resolve().parents[1]}/options/n8.opts")
         opts["blister_dt"] = repr(dt)
         if N is not None:
             opts["blister_N"] = repr(N)
-        self.params = read_options(opts)
+        self.params = read_petsc_options(opts)
         self.stepper = BatchedStepper(PETSc.COMM_SELF, self.params)
         self.fixed, self.s, self.flags, self.band, self.steps, self.tol = \
             self.stepper.scheme._constants()

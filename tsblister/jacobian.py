@@ -266,14 +266,14 @@ class AnalyticJacobian:
                     rows.append(3 * c[ok] + rf)
                     cols.append(3 * nb.ravel()[ok] + cf)
         self.n_zeros = sum(r.size for r in rows) - sum(k.size for k in self.keep)
-        self._values = np.zeros(sum(r.size for r in rows))
         self.rows = np.concatenate(rows).astype(PETSc.IntType)
         self.cols = np.concatenate(cols).astype(PETSc.IntType)
         self.matrix = self.grid.da.createMat()
         self.blocked = "baij" in self.matrix.getType()
         if self.blocked:
             self._block_pattern()
-        else:
+        else:  # `values` writes the COO values into one buffer
+            self._values = np.zeros(self.rows.size)
             self.matrix.setPreallocationCOOLocal(self.rows.copy(), self.cols.copy())
         self.matrix.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
 

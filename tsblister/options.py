@@ -117,8 +117,8 @@ OPTIONS = (
            "implicit midpoint step in TSTHETA, noise and mobility at the stage, refined on "
            "the Brownian bridge where it fails; not exact, and biased where the noise is "
            "strong and its modes stiff: docs/noise.md), implicit (Crank-Nicolson, frozen "
-           "increment as a source) or explicit (added after the step); auto: midpoint in 1D pinned, "
-           "ts_midpoint in 2D, metropolis in 1D periodic",
+           "increment as a source) or explicit (added after the step); auto: midpoint in 1D "
+           "pinned, ts_midpoint in 2D, metropolis in 1D periodic",
            choices=("auto", "midpoint", "metropolis", "ts_midpoint", "implicit", "explicit"),
            role="stream"),
     Option("noise_depth", "int", 12,

@@ -32,12 +32,13 @@ from em_reference import TIMES  # noqa: E402
 class Unadjusted:
     """The unadjusted step of options/n8.opts (dt, N) on the exact scheme's kernels."""
 
-    def __init__(self, dt, N=None):
+    def __init__(self, dt, N=None, extra=()):
         opts = PETSc.Options()  # PETSc reads the options file, as for a run
         opts.insertString(f"-options_file {Path(__file__).resolve().parents[1]}/options/n8.opts")
         opts["blister_dt"] = repr(dt)
         if N is not None:
             opts["blister_N"] = repr(N)
+        opts.insertString(" ".join(extra))
         self.params = read_petsc_options(opts)
         self.stepper = BatchedStepper(PETSc.COMM_SELF, self.params)
         self.fixed, self.s, self.flags, self.band, self.steps, self.tol = \
@@ -90,8 +91,9 @@ def main():
     ap.add_argument("--part", type=int, default=0)
     ap.add_argument("--parts", type=int, default=1)
     ap.add_argument("--out", default="out/fm")
+    ap.add_argument("extra", nargs="*", help="more tsblister options (after --)")
     args = ap.parse_args()
-    proto = Unadjusted(args.dt, args.N)
+    proto = Unadjusted(args.dt, args.N, args.extra)
     st = proto.stepper
     level, mask = st.level, (1 << st.level) - 1
     steps = int(round(args.t_end / args.dt))

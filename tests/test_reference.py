@@ -47,3 +47,62 @@ def test_the_exact_midpoint_scheme_follows_euler_maruyama_on_its_path(tmp_path):
         apart = exact[key] / mirror[key] - 1.0
         assert abs(rel.mean()) < 3.0 * rel.std(ddof=1) / np.sqrt(MEMBERS), (key, rel)
         assert np.sqrt(np.mean(rel ** 2)) < 0.25 * np.sqrt(np.mean(apart ** 2)), (key, apart)
+
+
+NODES_2D, MEMBERS_2D, T_2D = 17, 8, 1e-4
+
+
+def test_the_2d_reference_draws_the_schemes_brownian_path():
+    """bench/em_reference.py's own bridge, walked leaf by leaf, gives noise.face_normals'
+    normals on every face of a 2D grid (x faces the cosine, y faces the sine of their lower
+    node's counter), at every sub-interval of two noise intervals."""
+    from em_reference import BrownianPath, faces_2d, path_leaf
+    from tsblister.lattice import Lattice
+    from tsblister.noise import face_normals
+    lo, hi, comp = faces_2d(NODES_2D, NODES_2D)
+    lat = Lattice((NODES_2D, NODES_2D), (0.125, 0.125), False)
+    assert set(zip(lo, hi, comp)) == set(zip(lat.lo, lat.hi, lat.component))
+    level, z = 4, np.zeros(lo.size)
+    path = BrownianPath(lo, comp, level)
+    for interval in (0, 5):
+        path.cur[:], path.parent[:], bridge = -1, -1, {}
+        for pos in range(1 << level):
+            path_leaf(3, 7, interval, level, pos, *path.arrays(), z)
+            ref = face_normals(3, np.array([7]), interval, level, pos, lo, comp, bridge)[0]
+            np.testing.assert_array_equal(z, ref)
+
+
+def euler_maruyama_2d(orientation):
+    from em_reference import BrownianPath, faces_2d, member_2d
+    x = np.linspace(-1.0, 1.0, NODES_2D)
+    X, Y = np.meshgrid(x, x)
+    h0 = (0.01 + 1.0 - np.tanh(50.0 * (X * X + Y * Y))).ravel()
+    lo, hi, comp = faces_2d(NODES_2D, NODES_2D)
+    out = np.zeros((MEMBERS_2D, 1, h0.size))
+    for r in range(MEMBERS_2D):
+        h, path = h0.copy(), BrownianPath(lo, comp, 20)
+        member_2d(h, NODES_2D, x[1] - x[0], 0.5, 1.6e-6, 0.4, 20, np.array([T_2D]), 0, r,
+                  lo, hi, *path.arrays(), out[r], orientation)
+    return diagnose(out[:, 0].reshape(MEMBERS_2D, NODES_2D, NODES_2D))
+
+
+def test_ts_midpoint_follows_euler_maruyama_on_its_path_in_2d(tmp_path):
+    """The 2D default, ts_midpoint (17^2, N = 1, dt = 2e-7 on the path of 1.6e-6), against
+    EM on the same path (a_max dt <= 0.4) at t = 1e-4: as the 1D test above (measured: R
+    within 0.01%, H within 0.1%, rms 0.03% and 0.3% against 4% and 7% on the mirror path)."""
+    out = tmp_path / "ts.h5"
+    proc = run_cli("-options_file", "options/n0_2d.opts", "-da_grid_x", NODES_2D,
+                   "-da_grid_y", NODES_2D, "-blister_N", 1, "-blister_realizations", MEMBERS_2D,
+                   "-blister_t_end", T_2D, "-blister_dt", 2e-7, "-blister_noise_dt", 1.6e-6,
+                   "-blister_noise_scheme", "ts_midpoint", "-ts_type", "theta", "-ts_theta_theta", 0.5, "-ts_adapt_type", "none",
+                   "-blister_nsave", 2, "-blister_quiet", "-blister_output", out)
+    assert proc.returncode == 0, proc.stderr
+    with h5py.File(out) as f:
+        ts = {k: f["ensemble"][k][:, -1] for k in ("R", "front", "H")}
+        assert abs(f["diagnostics/t"][-1] - T_2D) < 1e-12
+    em, mirror = euler_maruyama_2d(1.0), euler_maruyama_2d(-1.0)
+    for key in ("R", "H"):  # the front moves by whole nodes: the same on 8 of 8 paths here
+        rel = ts[key] / em[key] - 1.0
+        apart = ts[key] / mirror[key] - 1.0
+        assert abs(rel.mean()) < 3.0 * rel.std(ddof=1) / np.sqrt(MEMBERS_2D), (key, rel)
+        assert np.sqrt(np.mean(rel ** 2)) < 0.25 * np.sqrt(np.mean(apart ** 2)), (key, apart)

@@ -41,6 +41,19 @@ TIMES = (1e-5, 3.16e-5, 1e-4, 3.16e-4, 1e-3, 3.16e-3, 1e-2)
 
 
 @njit(cache=True)
+def _face_move(a, b, p_a, p_b, dx, dV, dt, kT, amp, z):
+    """The mass a face carries to its lower node a from its upper node b in one step: the
+    flux m (p_b - p_a)/dx, the Ito drift's -kT (m_b - m_a)/(dx dV) and amp sqrt(m) z of
+    noise, m the entropy mobility."""
+    s = a + b
+    m = 2.0 * a * a * b * b / s
+    m_a = 2.0 * a * b * b * (a + 2.0 * b) / (s * s)
+    m_b = 2.0 * a * a * b * (b + 2.0 * a) / (s * s)
+    flux = m * (p_b - p_a) / dx - kT * (m_b - m_a) / (dx * dV)
+    return dt * flux / dx + amp * np.sqrt(max(m, 0.0)) * z
+
+
+@njit(cache=True)
 def _step(h, dx, dt, kT, amp, xi, psi, p, q):
     """One Euler-Maruyama step of h (all nodes, the two ends fixed) in place, face f between
     the free nodes f and f + 1 taking amp sqrt(m_f) xi[f - 1] of noise; whether h > 0."""
@@ -50,13 +63,7 @@ def _step(h, dx, dt, kT, amp, xi, psi, p, q):
     for i in range(1, n - 1):  # psi = 0 on the fixed ends
         p[i] = (psi[i - 1] - 2.0 * psi[i] + psi[i + 1]) / (dx * dx)
     for f in range(1, n - 2):
-        a, b = h[f], h[f + 1]
-        s = a + b
-        m = 2.0 * a * a * b * b / s
-        m_a = 2.0 * a * b * b * (a + 2.0 * b) / (s * s)
-        m_b = 2.0 * a * a * b * (b + 2.0 * a) / (s * s)
-        flux = m * (p[f + 1] - p[f]) / dx - kT * (m_b - m_a) / (dx * dx)
-        q[f] = dt * flux / dx + amp * np.sqrt(max(m, 0.0)) * xi[f - 1]
+        q[f] = _face_move(h[f], h[f + 1], p[f], p[f + 1], dx, dx, dt, kT, amp, xi[f - 1])
     positive = True
     for i in range(1, n - 1):  # h_i += q_i - q_(i-1), the faces to the fixed ends closed
         h[i] += (q[i] if i < n - 2 else 0.0) - (q[i - 1] if i > 1 else 0.0)
@@ -202,13 +209,8 @@ def _step2(h, nx, ny, dx, dt, kT, amp, lo, hi, z, psi, p, q):
             k = j * nx + i
             p[k] = (psi[k - 1] + psi[k + 1] + psi[k - nx] + psi[k + nx] - 4.0 * psi[k]) * inv
     for f in range(lo.size):
-        a, b = h[lo[f]], h[hi[f]]
-        s = a + b
-        m = 2.0 * a * a * b * b / s
-        m_a = 2.0 * a * b * b * (a + 2.0 * b) / (s * s)
-        m_b = 2.0 * a * a * b * (b + 2.0 * a) / (s * s)
-        flux = m * (p[hi[f]] - p[lo[f]]) / dx - kT * (m_b - m_a) / (dx * dx * dx)
-        q[f] = dt * flux / dx + amp * np.sqrt(max(m, 0.0)) * z[f]
+        q[f] = _face_move(h[lo[f]], h[hi[f]], p[lo[f]], p[hi[f]], dx, dx * dx, dt, kT, amp,
+                          z[f])
     for f in range(lo.size):
         h[lo[f]] += q[f]
         h[hi[f]] -= q[f]

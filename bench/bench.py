@@ -18,11 +18,15 @@
    and standard error over the pairs, per interval and per Newton iteration, and with
    321^2 also at the dt that gives it the relative noise of 81^2. The growth line of part 1
    compares single short runs (10 and 3 steps), whose times vary by up to 25%.
-5. The 2D default noisy step, ts_midpoint (N = 1, 1 rank), per noise interval with its
+5. The 2D noisy step of ts_midpoint (N = 1, 1 rank), per noise interval with its
    refinements: 41^2 at Figure 2's dt (2e-7 on the path of 1.6e-6), 81^2 at the same dt and
    at 2e-7/16, the same relative noise, and 321^2 at 2e-7/16/256, with the default stack
    and with multigrid, in rounds that alternate the runs; median, minimum and maximum over
    the rounds, and the growth from 81^2 to 321^2 at the same relative noise.
+6. The 2D default noisy step, the midpoint scheme in blocks of 4 (N = 1 and 4, 1 rank,
+   bench/block_case.py in its own process, timed inside it after two warm-up steps): ms
+   per member-step at 41^2 and 81^2, dt = 2e-7, in rounds alternating the runs; median,
+   minimum and maximum, the block moves a step and their acceptance.
 
 Each case runs in its own process (bench/case.py) with a time limit; a case that fails or
 runs out of time is reported as such in the table, not left out.
@@ -69,7 +73,7 @@ MIDPOINT = (((41, 2e-7, 60, "default"), (81, 2e-7, 30, "default"),
              (81, 2e-7 / 16, 30, "default"), (321, 2e-7 / 16 / 256, 6, "default"),
              (81, 2e-7 / 16, 30, "MG (Galerkin)"), (321, 2e-7 / 16 / 256, 6, "MG (Galerkin)")),
             5)
-PARTS = [1, 2, 3, 4, 5]
+PARTS = [1, 2, 3, 4, 5, 6]
 
 
 def growth_exponent(cost_lo, cost_hi, lo, hi, dim):
@@ -316,7 +320,7 @@ def section_midpoint(quick, timeout):
     runs, rounds = (((21, 1.6e-6, 5, "default"), (41, 2e-7, 5, "default"),
                      (41, 2e-7 / 16, 5, "default"), (81, 2e-7 / 256, 3, "default")), 2) \
         if quick else MIDPOINT
-    lines = ["### 2D noisy step of ts_midpoint, the 2D default (N = 1, 1 rank): ms per noise "
+    lines = ["### 2D noisy step of ts_midpoint (N = 1, 1 rank): ms per noise "
              f"interval, median (min to max) of {rounds} rounds alternating the runs", "",
              "| grid | dt | stack | intervals | ms per interval | Newton per interval | Krylov "
              "per interval | refined intervals |", "|---|---|---|---|---|---|---|---|"]
@@ -366,6 +370,44 @@ def section_midpoint(quick, timeout):
     return lines
 
 
+BLOCK_RUNS = ((41, 2e-7, 4, 1.0), (41, 2e-7, 4, 4.0), (81, 2e-7, 4, 1.0))
+
+
+def section_blocks(quick, timeout):
+    """Part 6: the midpoint scheme in blocks, ms per member-step (4 members, 5 steps after
+    two warm-up steps; quick: 21^2, 2 steps), in rounds that alternate the runs."""
+    runs, rounds, steps = (((21, 2e-7, 4, 1.0),), 1, 2) if quick else (BLOCK_RUNS, 5, 5)
+    lines = ["### 2D noisy step of the midpoint scheme in blocks, the 2D default (1 rank): ms "
+             f"per member-step, median (min to max) of {rounds} rounds alternating the runs",
+             "", "| grid | dt | block size | N | ms per member-step | moves a step | accepted |",
+             "|---|---|---|---|---|---|---|"]
+    got = {run: [] for run in runs}
+    for _ in range(rounds):
+        for run in runs:
+            n, dt, block, N = run
+            cmd = [sys.executable, str(ROOT / "bench/block_case.py"), str(n), repr(dt),
+                   str(block), "4", str(steps), repr(N)]
+            try:
+                out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                                     check=True).stdout
+                got[run].append(json.loads(out.strip().splitlines()[-1]))
+            except (subprocess.SubprocessError, ValueError, IndexError):
+                got[run].append(None)
+    for run in runs:
+        n, dt, block, N = run
+        ok = [r for r in got[run] if r is not None]
+        if not ok:
+            lines.append(f"| {n}^2 | {dt:g} | {block} | {N:g} | failed | | |")
+        else:
+            ms = [r["ms_per_member_step"] for r in ok]
+            lines.append(f"| {n}^2 | {dt:g} | {block} | {N:g} | {np.median(ms):.3g} "
+                         f"({min(ms):.3g} to {max(ms):.3g}) | {ok[-1]['moves']:.0f} | "
+                         f"{ok[-1]['accepted']:.3f} |")
+        print(lines[-1], flush=True)
+    lines.append("")
+    return lines
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small grids, few steps")
@@ -389,7 +431,8 @@ def main(argv=None):
              2: lambda: section_scipy(a.quick, 3 * a.timeout),
              3: lambda: section_ranks(a.quick, a.timeout),
              4: lambda: section_growth(a.quick, a.timeout),
-             5: lambda: section_midpoint(a.quick, a.timeout)}
+             5: lambda: section_midpoint(a.quick, a.timeout),
+             6: lambda: section_blocks(a.quick, a.timeout)}
     body = [line for k in chosen for line in parts[k]()]
     total = f"Benchmark wall time: {time.perf_counter() - started:.0f} s."
     print(total)

@@ -100,7 +100,31 @@ METROPOLIS = ["-options_file", ROOT / "options/n8.opts", "-da_grid_x", 41, "-bli
               "-blister_realizations", 1, "-blister_nsave", 5, "-blister_quiet"]
 
 
-@pytest.mark.parametrize("model", ["deterministic", "noisy", "midpoint", "metropolis"])
+def test_block_midpoint_stop_and_restart_is_bitwise(tmp_path):
+    """The midpoint scheme in blocks, 2D: a run to T and a run stopped at T/2 and restarted
+    from its checkpoint are the same bits (the blocks' offsets, uniforms and half-step
+    normals are functions of the step, not of the run's history); a restart with another
+    block size is refused."""
+    args = ["-blister_dim", 2, "-da_grid_x", 13, "-da_grid_y", 13, "-blister_N", 2,
+            "-blister_noise_scheme", "midpoint", "-blister_block_size", 4, "-blister_dt", 2e-7,
+            "-blister_t_end", 4e-6, "-blister_realizations", 2, "-blister_nsave", 4,
+            "-blister_save", "linear", "-blister_quiet"]
+    ref, out, ck = tmp_path / "ref.h5", tmp_path / "out.h5", tmp_path / "c.ckpt"
+    assert run_cli(*args, "-blister_output", ref).returncode == 0
+    r = run_cli(*args, "-blister_checkpoint", ck, "-blister_stop_at", 2e-6, "-blister_output", out)
+    assert r.returncode == 0 and "stopped at t=" in r.stderr, r.stderr
+    r = run_cli(*args, "-blister_block_size", 3, "-blister_restart", ck,
+                "-blister_output", tmp_path / "other.h5")
+    assert r.returncode == 2 and "block_size" in r.stderr, r.stderr
+    r = run_cli(*args, "-blister_checkpoint", ck, "-blister_restart", ck, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(ref, "r") as a, h5py.File(out, "r") as b:
+        for key in ("ensemble/R", "ensemble/H", "ensemble/moves", "snapshots/h"):
+            np.testing.assert_array_equal(b[key][()], a[key][()], err_msg=key)
+
+
+@pytest.mark.parametrize("model", ["deterministic", "noisy", "midpoint", "metropolis",
+                                   "blocks"])
 def test_wall_clock_checkpoints_do_not_change_the_run(tmp_path, reference, model):
     """A run that checkpoints at every step end the clock allows (-blister_checkpoint_seconds
     1e-9) is bitwise the run without any checkpoint: deterministic runs restart their BDF
@@ -110,7 +134,8 @@ def test_wall_clock_checkpoints_do_not_change_the_run(tmp_path, reference, model
                               "-blister_quiet", "-blister_checkpoint_steps", 30],
             "noisy": NOISY, "midpoint": METROPOLIS,
             "metropolis": METROPOLIS + ["-blister_noise_scheme", "metropolis",
-                                        "-blister_dt", 3.125e-8]}[model]
+                                        "-blister_dt", 3.125e-8],
+            "blocks": METROPOLIS + ["-blister_block_size", 10]}[model]
     plain, clocked = tmp_path / "plain.h5", tmp_path / "clocked.h5"
     assert run_cli(*args, "-blister_output", plain).returncode == 0
     r = run_cli(*args, "-blister_checkpoint", tmp_path / "c.ckpt", "-blister_checkpoint_seconds",

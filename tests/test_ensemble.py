@@ -101,3 +101,29 @@ def test_two_ranks_same_noise_2d(tmp_path, scheme):
     np.testing.assert_allclose(two["snapshots/h"][:], one["snapshots/h"][:], rtol=0, atol=1e-8)
     mass = two["diagnostics/mass"][:]
     assert np.abs(mass / mass[0] - 1).max() < 1e-10
+
+
+@pytest.mark.mpi
+def test_block_midpoint_2d_members_do_not_depend_on_ranks_or_batch(tmp_path):
+    """The midpoint scheme in blocks on a 2D pinned grid: 3 realizations on 2 ranks, and
+    realization 1 alone in a batch of one, are bitwise the 1-rank ensemble's rows; every
+    step makes its moves (one a block and sweep), mass is exact and h stays positive."""
+    args = ("-blister_dim", 2, "-da_grid_x", 13, "-da_grid_y", 13, "-blister_N", 2,
+            "-blister_noise_scheme", "midpoint", "-blister_block_size", 4, "-blister_dt", 2e-7,
+            "-blister_noise_dt", 4e-7, "-blister_t_end", 4e-6, "-blister_save", "linear")
+    one = run(tmp_path, "one", *args, "-blister_realizations", 3)
+    two = run(tmp_path, "two", *args, "-blister_realizations", 3, ranks=2)
+    alone = run(tmp_path, "alone", *args, "-blister_realizations", 1,
+                "-blister_realization_first", 1, "-blister_batch", 1)
+    for key in ("ensemble/R", "ensemble/H", "ensemble/mass", "ensemble/moves",
+                "ensemble/rejections"):
+        np.testing.assert_array_equal(two[key][:], one[key][:], err_msg=key)
+    for key in ("R", "H", "moves", "rejections"):
+        np.testing.assert_array_equal(alone[f"diagnostics/{key}" if key in ("R", "H") else
+                                            f"interventions/{key}"][:],
+                                      one[f"ensemble/{key}"][1], err_msg=key)
+    steps = round(4e-6 / 2e-7)
+    assert (one["ensemble/moves"][:, -1] > 7 * steps).all()
+    mass = one["ensemble/mass"][:]
+    assert np.abs(mass / mass[:, :1] - 1).max() < 1e-12
+    assert one["snapshots/h"][:].min() > 0

@@ -16,6 +16,7 @@ import pytest
 from petsc4py import PETSc
 
 from tsblister.lattice import Lattice
+from tsblister.steppers.blocks import BlockMidpoint
 from tsblister.steppers.metropolis import Metropolis
 from tsblister.steppers.midpoint import Midpoint
 from tsblister.options import read_options
@@ -45,8 +46,8 @@ def simulate(shape, spacing, N, dt, realizations, steps, burn, every):
     members = np.arange(realizations)
     films, accepted = [], 0
     for n in range(steps):
-        h, lin, ok, _ = scheme.step(h, lin, *scheme.inputs(members, n, 0, 0))
-        accepted += ok.sum()
+        h, lin, tally = scheme.step(h, lin, *scheme.inputs(members, n, 0, 0))
+        accepted += (tally[0] - tally[1]).sum()
         if n >= burn and (n - burn) % every == 0:
             films.append(h.reshape((realizations,) + shape))
     mass = h.sum(axis=1) / lattice.n
@@ -118,8 +119,8 @@ def test_midpoint_samples_the_exact_pinned_gibbs_measure(nodes, rms, dt, chains,
     lin = scheme.linearization(h)
     members, films, accepted = np.arange(chains), [], 0
     for n in range(steps):
-        h, lin, ok, _ = scheme.step(h, lin, *scheme.inputs(members, n, 0, 0))
-        accepted += ok.sum()
+        h, lin, tally = scheme.step(h, lin, *scheme.inputs(members, n, 0, 0))
+        accepted += (tally[0] - tally[1]).sum()
         if n % every == every - 1:
             films.append(h.copy())
     films = np.swapaxes(np.array(films), 0, 1)
@@ -131,6 +132,77 @@ def test_midpoint_samples_the_exact_pinned_gibbs_measure(nodes, rms, dt, chains,
     print("P(h < q) z " + " ".join(f"{z:+.1f}" for z in out["fraction_below_z"]))
     np.testing.assert_allclose(h.sum(axis=1), reference[0].sum(), rtol=0, atol=1e-12)
     assert accepted / (steps * chains) > 0.3
+    assert np.all(films > 0)
+    assert np.abs(out["S_z"]).max() < 3
+    assert np.abs(out["fraction_below_z"]).max() < 3
+    if binds:
+        assert kept < 0.95
+
+
+def exact_start(dim, bc, n, amplitude, chains):
+    """(N, spacing, start films [chains, free nodes], exact reference samples, the fraction
+    of Gaussian draws kept by positivity, pinned modes or None) of a Gibbs case. Periodic:
+    N = amplitude; pinned: N makes the rms roughness amplitude."""
+    shape = (n,) * dim
+    rng, ref_rng = np.random.default_rng(99), np.random.default_rng(7)
+    if bc == "periodic":
+        spacing = (2.0 / n,) * dim
+        start, _ = gibbs_samples(shape, spacing, amplitude, 1.0, chains, rng)
+        reference, kept = gibbs_samples(shape, spacing, amplitude, 1.0, 20000, ref_rng)
+        return amplitude, spacing, start.reshape(chains, -1), reference, kept, None
+    spacing = (2.0 / (n - 1),) * dim
+    _, var = pinned_gibbs_modes(n, spacing[0], 1.0, dim)
+    N = amplitude / np.sqrt(var.sum() / (n - 2) ** dim)
+    modes, _ = pinned_gibbs_modes(n, spacing[0], N, dim)
+    start, _ = pinned_gibbs_samples(n, spacing[0], N, chains, rng, dim)
+    reference, kept = pinned_gibbs_samples(n, spacing[0], N, 20000, ref_rng, dim)
+    return N, spacing, start, reference, kept, modes
+
+
+# dim, bc, nodes per side, N (periodic) or rms target (pinned), dt, chains, steps, sample
+# every, positivity binds, nodes a block along each axis. The stiffness of the other tests
+# (a_max dt >= 1e3).
+BLOCKS = [
+    pytest.param(1, "pinned", 17, 0.3, 1e-4, 96, 300, 5, False, 4, id="1D-pinned-rms30%"),
+    pytest.param(1, "pinned", 17, 0.4, 1e-4, 96, 300, 5, True, 4, id="1D-pinned-binds"),
+    pytest.param(2, "periodic", 8, 1.05, 5e-4, 48, 150, 3, False, 3, id="2D-periodic-rms10%"),
+    pytest.param(2, "periodic", 8, 4.0, 5e-4, 48, 150, 3, True, 3, id="2D-periodic-binds"),
+    pytest.param(2, "pinned", 9, 0.3, 5e-4, 48, 150, 3, False, 3, id="2D-pinned-rms30%"),
+]
+
+
+@pytest.mark.parametrize("dim, bc, n, amplitude, dt, chains, steps, every, binds, size",
+                         BLOCKS)
+def test_block_midpoint_samples_the_exact_gibbs_measure(dim, bc, n, amplitude, dt, chains,
+                                                         steps, every, binds, size):
+    """The midpoint scheme in blocks (-blister_block_size) from exact samples: each block's
+    move is exact for the Gibbs measure given the rest of the film, so the step is exact:
+    S(k) (periodic: by lambda bins in 2D; pinned: by mode in 1D, in bins in 2D) and the
+    quantile fractions within 3 standard errors; mass exact; acceptance above 0.8."""
+    N, spacing, start, reference, kept, modes = exact_start(dim, bc, n, amplitude, chains)
+    lattice = Lattice((n,) * dim, spacing, periodic=bc == "periodic")
+    scheme = BlockMidpoint(lattice, dict(PARAMS, N=N, block_size=size),
+                           np.ones((~lattice.free).sum()), dt)
+    h, lin = start.copy(), scheme.linearization(start)
+    members, films, tallies = np.arange(chains), [], 0
+    for step in range(steps):
+        h, lin, tally = scheme.step(h, lin, *scheme.inputs(members, step, 0, 0))
+        tallies = tallies + tally.sum(axis=1)
+        if step % every == every - 1:
+            films.append(h.copy())
+    films = np.swapaxes(np.array(films), 0, 1)
+    if modes is None:
+        out = gibbs_comparison(films.reshape(films.shape[:2] + (n,) * dim), reference, spacing)
+    else:
+        out = pinned_gibbs_comparison(films, reference, modes, bins=6 if dim == 2 else None)
+    accepted = 1 - tallies[1] / tallies[0]
+    print(f"\nblocks {dim}D {bc} n={n} N={N:.3g} size {size} a_max dt="
+          f"{(dim * 4.0 / spacing[0] ** 2) ** 3 * dt:.2g} (kept by positivity {kept:.3f}) "
+          f"accepted {accepted:.3f} of {tallies[0] / (steps * chains):.1f} moves a step")
+    print("S z      " + " ".join(f"{v:+.1f}" for v in out["S_z"]))
+    print("P(h < q) z " + " ".join(f"{z:+.1f}" for z in out["fraction_below_z"]))
+    np.testing.assert_allclose(h.sum(axis=1), start.sum(axis=1), rtol=0, atol=1e-11)
+    assert accepted > 0.8 and tallies[0] > 3 * steps * chains
     assert np.all(films > 0)
     assert np.abs(out["S_z"]).max() < 3
     assert np.abs(out["fraction_below_z"]).max() < 3

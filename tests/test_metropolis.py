@@ -10,10 +10,12 @@ from conftest import ROOT, run_cli
 from tsblister.grid import H, P
 from tsblister.lattice import Lattice
 from tsblister.steppers.metropolis import Metropolis
+from tsblister.steppers import blocks
+from tsblister.steppers.blocks import BlockMidpoint
 from tsblister.steppers.midpoint import Midpoint
 from tsblister.model import flux_divergence, ito_drift
 from tsblister.noise import face_normals
-from tsblister.options import read_options
+from tsblister.options import InputError, read_options
 from tsblister.steppers.ts import TSStepper
 
 N8 = ["-options_file", ROOT / "options/n8.opts", "-da_grid_x", 41, "-blister_quiet",
@@ -109,16 +111,18 @@ def test_2d_member_does_not_depend_on_its_batch():
         h = np.tile(h0, (len(members), 1))
         lin = scheme.linearization(h)
         for step in range(3):
-            h, lin, accepted, _ = scheme.step(h, lin, *scheme.inputs(members, step, 0, 0))
+            h, lin, _ = scheme.step(h, lin, *scheme.inputs(members, step, 0, 0))
         runs.append(h[members == 1][0])
     np.testing.assert_array_equal(runs[0], runs[1])
     assert np.abs(runs[0] - h0).max() > 1e-4
 
 
-def dense_midpoint_log_q(base, w, params, dt, lattice, h_fixed):
+def dense_midpoint_log_q(base, w, params, dt, lattice, h_fixed, faces=slice(None)):
     """log q_base(w) = -|xi|^2/2 + log |det d xi/dw| of the midpoint proposal from dense
     pieces: xi = (w - dt phi_s(hb))/sqrt(2 kT dt m(hb)/dV), hb = base + G^T w/2, phi_s the
-    frozen scheme's face drift with half its Ito term, the Jacobian by central differences."""
+    frozen scheme's face drift with half its Ito term, the Jacobian by central differences.
+    With `faces`, of the proposal that moves only those faces (w zero elsewhere): xi and
+    the Jacobian of those faces alone."""
     with_ito = Metropolis(lattice, params, h_fixed, dt)
     without = Metropolis(lattice, dict(params, ito_correction=False), h_fixed, dt)
     GT, kT = lattice.GT.toarray(), with_ito.kT
@@ -132,9 +136,9 @@ def dense_midpoint_log_q(base, w, params, dt, lattice, h_fixed):
         return ((v - dt * phi) / np.sqrt(2 * kT * dt * m / lattice.dV))[0]
 
     step = 1e-6 * np.abs(w).max()
-    J = np.array([(xi(w + step * e) - xi(w - step * e)) / (2 * step)
-                  for e in np.eye(w.size)]).T
-    x = xi(w)
+    J = np.array([(xi(w + step * e) - xi(w - step * e))[faces] / (2 * step)
+                  for e in np.eye(w.size)[faces]]).T
+    x = xi(w)[faces]
     return -0.5 * x @ x + np.linalg.slogdet(J)[1], x
 
 
@@ -166,6 +170,57 @@ def test_midpoint_acceptance_is_the_dense_one(vdw, spring, ito):
     assert np.abs(want).max() > 1e-2 and np.abs(y - h).max() > 1e-2
 
 
+def block_log_ratio(scheme, row, target, block):
+    """blocks.block_move of `block` from the film `row` (in place), always accepted where it
+    can be: (outcome, log acceptance ratio, the face moves)."""
+    b, L, Q = scheme.blocks, scheme.blocks.L, scheme.blocks.Q
+    w = np.empty(block.faces.size)
+    outcome, log_alpha = blocks.block_move(
+        row, target, -np.inf, block.nodes, block.la, block.lb, block.dxf, block.K, block.rows,
+        L.indptr, L.indices, L.data, Q.indptr, Q.indices, Q.data, b.bvec, b.c, block.L_rows,
+        scheme.scalars[0], scheme.flags, scheme.NEWTON_STEPS, scheme.NEWTON_TOL,
+        scheme.RETURN_TOL, w)
+    return outcome, log_alpha, w
+
+
+@pytest.mark.parametrize("sizes, periodic, pick", [
+    ((17,), False, (4, 9)), ((17,), False, (0, 5)), ((17,), False, (9, 14)),
+    ((9, 9), False, "patch"), ((8, 8), True, "patch")])
+def test_block_move_is_the_dense_conditional_one(sizes, periodic, pick):
+    """A block's move (-blister_block_size: only its faces move) solves its equation on its
+    faces and leaves the rest of the film, and its log acceptance ratio equals the dense
+    one of the proposal that moves those faces only (their noise, the Jacobian in their
+    moves): 1D inside the film and at either pinned end, a 2D pinned and a 2D periodic
+    patch, with van der Waals."""
+    lattice = Lattice(sizes, tuple(2.0 / (n - 1) for n in sizes), periodic=periodic)
+    params = dict(N=3.0, ito_correction=True, mobility="entropy", vdw=0.5, spring=0.0,
+                  spring_length=0.5, seed=4, block_size=3)
+    dt = 2e-6 if len(sizes) == 1 else 2e-5
+    fixed = np.ones((~lattice.free).sum())
+    scheme = BlockMidpoint(lattice, params, fixed, dt)
+    if pick == "patch":
+        block = max((blk for group in scheme.blocks.groups((1, 1)) for blk in group),
+                    key=lambda blk: blk.faces.size)
+    else:
+        block = blocks.Block(lattice, np.arange(*pick), scheme.blocks.L, scheme.blocks.Q)
+    h = np.random.default_rng(8).uniform(0.6, 1.4, (3, lattice.n))
+    xi, _, _ = scheme.inputs(np.arange(3), 5, 0, 0)
+    GT = lattice.GT.toarray()
+    for k in range(3):
+        row = h[k].copy()
+        outcome, got, move = block_log_ratio(scheme, row, xi[k, block.faces], block)
+        assert outcome == blocks.ACCEPTED
+        w = np.zeros(lattice.lo.size)
+        w[block.faces] = move
+        np.testing.assert_allclose(h[k] + GT @ w, row, rtol=0, atol=1e-13)
+        forward, x = dense_midpoint_log_q(h[k], w, params, dt, lattice, fixed, block.faces)
+        np.testing.assert_allclose(x, xi[k, block.faces], rtol=0, atol=1e-8)
+        reverse, _ = dense_midpoint_log_q(row, -w, params, dt, lattice, fixed, block.faces)
+        dE = scheme.energy(row[None])[0] - scheme.energy(h[k:k + 1])[0]
+        want = -dE / scheme.kT + reverse - forward
+        assert abs(got - want) < 1e-5 and abs(want) > 1e-3
+
+
 def test_midpoint_rejects_a_move_the_reverse_solve_does_not_return():
     """The exactness check is wired in: the moves are accepted only because the reverse
     solve from y returns to -w (it starts from 0, so a skipped solve would reject them), and
@@ -176,11 +231,11 @@ def test_midpoint_rejects_a_move_the_reverse_solve_does_not_return():
     scheme = Midpoint(lattice, params, np.ones(2), 1e-6)
     h = np.ones((6, lattice.n))
     xi, _, u = scheme.inputs(np.arange(6), 0, 0, 0)
-    _, _, accepted, _ = scheme.step(h, scheme.linearization(h), xi, None, u)
-    assert accepted.sum() >= 5
+    _, _, tally = scheme.step(h, scheme.linearization(h), xi, None, u)
+    assert (tally[0] == 1).all() and tally[1].sum() <= 1
     scheme.RETURN_TOL = -1.0
-    _, _, accepted, positive = scheme.step(h, scheme.linearization(h), xi, None, u)
-    assert positive.all() and not accepted.any()
+    _, _, tally = scheme.step(h, scheme.linearization(h), xi, None, u)
+    assert (tally[2] == 0).all() and (tally[1] == 1).all()
 
 
 def test_midpoint_member_does_not_depend_on_its_batch():
@@ -198,8 +253,8 @@ def test_midpoint_member_does_not_depend_on_its_batch():
         lin = scheme.linearization(h)
         accepted = 0
         for step in range(10):
-            h, lin, ok, _ = scheme.step(h, lin, *scheme.inputs(members, step, 0, 0))
-            accepted += ok[members == 1][0]
+            h, lin, tally = scheme.step(h, lin, *scheme.inputs(members, step, 0, 0))
+            accepted += 1 - tally[1][members == 1][0]
         runs.append(h[members == 1][0])
     np.testing.assert_array_equal(runs[0], runs[1])
     assert accepted >= 8 and np.abs(runs[0] - h0).max() > 1e-4
@@ -335,9 +390,21 @@ def test_n8_conserves_mass_and_stays_positive(tmp_path):
           f"{np.abs(mass / mass[:, :1] - 1).max():.1e}, min h {f['snapshots/h'][:].min():.2e}")
 
 
-@pytest.mark.parametrize("given, want", [({}, "midpoint"),
-                                         ({"blister_bc": "periodic"}, "metropolis"),
-                                         ({"blister_dim": "2"}, "ts_midpoint"),
-                                         ({"blister_noise_scheme": "metropolis"}, "metropolis")])
-def test_auto_takes_the_midpoint_scheme_where_it_runs(given, want):
-    assert read_options(given)["noise_scheme"] == want
+@pytest.mark.parametrize("given, want, block", [
+    ({}, "midpoint", 0), ({"blister_bc": "periodic"}, "metropolis", 0),
+    ({"blister_dim": "2"}, "midpoint", 4), ({"blister_dim": "2", "blister_block_size": "6"},
+                                            "midpoint", 6),
+    ({"blister_bc": "periodic", "blister_block_size": "5"}, "midpoint", 5),
+    ({"blister_noise_scheme": "metropolis"}, "metropolis", 0)])
+def test_auto_takes_the_midpoint_scheme_where_it_runs(given, want, block):
+    """auto: the whole-film midpoint scheme in 1D pinned, metropolis in 1D periodic, the
+    midpoint scheme in blocks (of 4 unless given) in 2D or wherever a block size is given."""
+    params = read_options(given)
+    assert (params["noise_scheme"], params["block_size"]) == (want, block)
+
+
+def test_blocks_refuse_a_scheme_without_them():
+    with pytest.raises(InputError, match="-blister_block_size: only -blister_noise_scheme "
+                                         "midpoint moves blocks"):
+        read_options({"blister_dim": "2", "blister_block_size": "4",
+                      "blister_noise_scheme": "ts_midpoint"})

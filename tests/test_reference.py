@@ -7,6 +7,7 @@ import sys
 
 import h5py
 import numpy as np
+import pytest
 
 from conftest import ROOT, run_cli
 
@@ -86,16 +87,24 @@ def euler_maruyama_2d(orientation):
     return diagnose(out[:, 0].reshape(MEMBERS_2D, NODES_2D, NODES_2D))
 
 
-def test_ts_midpoint_follows_euler_maruyama_on_its_path_in_2d(tmp_path):
-    """The 2D default, ts_midpoint (17^2, N = 1, dt = 2e-7 on the path of 1.6e-6), against
-    EM on the same path (a_max dt <= 0.4) at t = 1e-4: as the 1D test above (measured: R
-    within 0.01%, H within 0.1%, rms 0.03% and 0.3% against 4% and 7% on the mirror path)."""
+SCHEMES_2D = {"ts_midpoint": ["-blister_noise_scheme", "ts_midpoint", "-ts_type", "theta",
+                               "-ts_theta_theta", 0.5, "-ts_adapt_type", "none"],
+              "blocks": ["-blister_noise_scheme", "midpoint", "-blister_block_size", 4,
+                         "-options_left", 0]}
+
+
+@pytest.mark.parametrize("scheme", list(SCHEMES_2D))
+def test_2d_schemes_follow_euler_maruyama_on_their_path(tmp_path, scheme):
+    """ts_midpoint and the midpoint scheme in blocks (17^2, N = 1, dt = 2e-7 on the path of
+    1.6e-6) against EM on the same path (a_max dt <= 0.4) at t = 1e-4: as the 1D test above
+    (measured, ts_midpoint: R within 0.01%, H within 0.1%, rms 0.03% and 0.3% against 4%
+    and 7% on the mirror path)."""
     out = tmp_path / "ts.h5"
     proc = run_cli("-options_file", "options/n0_2d.opts", "-da_grid_x", NODES_2D,
                    "-da_grid_y", NODES_2D, "-blister_N", 1, "-blister_realizations", MEMBERS_2D,
                    "-blister_t_end", T_2D, "-blister_dt", 2e-7, "-blister_noise_dt", 1.6e-6,
-                   "-blister_noise_scheme", "ts_midpoint", "-ts_type", "theta", "-ts_theta_theta", 0.5, "-ts_adapt_type", "none",
-                   "-blister_nsave", 2, "-blister_quiet", "-blister_output", out)
+                   *SCHEMES_2D[scheme], "-blister_nsave", 2, "-blister_quiet",
+                   "-blister_output", out)
     assert proc.returncode == 0, proc.stderr
     with h5py.File(out) as f:
         ts = {k: f["ensemble"][k][:, -1] for k in ("R", "front", "H")}
@@ -106,3 +115,5 @@ def test_ts_midpoint_follows_euler_maruyama_on_its_path_in_2d(tmp_path):
         apart = ts[key] / mirror[key] - 1.0
         assert abs(rel.mean()) < 3.0 * rel.std(ddof=1) / np.sqrt(MEMBERS_2D), (key, rel)
         assert np.sqrt(np.mean(rel ** 2)) < 0.25 * np.sqrt(np.mean(apart ** 2)), (key, apart)
+        print(f"{scheme} {key}: mean {rel.mean():+.2e} rms {np.sqrt(np.mean(rel ** 2)):.2e}, "
+              f"mirror rms {np.sqrt(np.mean(apart ** 2)):.2e}")

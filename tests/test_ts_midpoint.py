@@ -112,6 +112,7 @@ def test_dyadic_step():
 
 
 ROUGH = ["-blister_dim", 2, "-da_grid_x", 17, "-da_grid_y", 17, "-blister_N", 8,
+         "-blister_noise_scheme", "ts_midpoint",
          "-blister_t_end", 4e-5, "-blister_nsave", 4, "-blister_save", "linear", "-blister_quiet"]
 
 
@@ -122,7 +123,7 @@ def test_a_failing_step_is_refined_on_the_bridge(tmp_path):
     proc = run_cli(*ROUGH, "-blister_dt", 2e-6, "-blister_output", out)
     assert proc.returncode == 0, proc.stderr
     with h5py.File(out) as f:
-        assert f["parameters"].attrs["noise_scheme"] == "ts_midpoint"  # the 2D default
+        assert f["parameters"].attrs["noise_scheme"] == "ts_midpoint"
         refined = f["interventions/snes_failures"][-1]
         mass = f["diagnostics/mass"][:]
         assert refined > 0
@@ -146,6 +147,9 @@ def test_the_scheme_is_tstheta_midpoint(tmp_path, other):
 
 
 def test_options_default():
+    """ts_midpoint runs when asked: the 2D default is the exact midpoint scheme in blocks."""
     params = read_options({"blister_dim": "2", "blister_N": "1"})
-    assert params["noise_scheme"] == "ts_midpoint"
+    assert (params["noise_scheme"], params["block_size"]) == ("midpoint", 4)
+    assert read_options({"blister_dim": "2", "blister_noise_scheme": "ts_midpoint"})[
+        "noise_scheme"] == "ts_midpoint"
     assert read_options({"blister_N": "1"})["noise_scheme"] == "midpoint"

@@ -68,10 +68,13 @@ def write_runs(group, runs):
 def read_runs(group):
     from .run import Record
 
-    return [Record(int(group[name].attrs["realization"]), _read_dict(group[name]["rows"]),
+    runs = [Record(int(group[name].attrs["realization"]), _read_dict(group[name]["rows"]),
                    {"t": list(group[name]["snapshot_t"][()]),
                     "h": list(group[name]["snapshot_h"][()])})
             for name in sorted(group)]
+    for run in runs:  # written before the moves were counted
+        run.rows.setdefault("moves", [np.nan] * len(run.rows["t"]))
+    return runs
 
 
 USERBLOCK = 512  # the file's first bytes, before the HDF5 data: the seal

@@ -159,6 +159,15 @@ def uniforms(seed, realizations, interval, level=0, position=0):
     return (r[2].astype(np.float64) + 0.5) / 2.0 ** 32
 
 
+def block_draws(seed, realizations, interval, level, position, blocks, size):
+    """The Metropolis uniforms of a step's `blocks` block moves per member (word 2 of
+    counters 0 .. blocks - 1: block 0's is `uniforms`), and the offset of its first block
+    in [0, size) (word 3 of counter 0). The normals take words 0 and 1 only."""
+    r = _philox_words(seed, np.asarray(realizations)[:, None],
+                      stream_key(interval, level, position), np.arange(blocks)[None, :])
+    return (r[2].astype(np.float64) + 0.5) / 2.0 ** 32, (r[3][:, 0] % size).astype(np.int64)
+
+
 class FaceNoise:
     """Face noise of a `Blister`: xi per face, the limited increment, intervention counts."""
 

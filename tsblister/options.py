@@ -112,13 +112,14 @@ OPTIONS = (
            "measure invariant (docs/noise.md)", role="model"),
     Option("noise_scheme", "choice", "auto",
            "batched Metropolis-adjusted steps, exactly Gibbs-invariant (docs/noise.md): "
-           "midpoint (implicit-midpoint proposal, 1D pinned only, converged in dt) or "
-           "metropolis (frozen-mobility proposal, any grid); TS schemes: ts_midpoint (the "
+           "midpoint (implicit-midpoint proposal: the whole film in one move, 1D pinned; "
+           "with -blister_block_size, in blocks, any grid) or metropolis (frozen-mobility "
+           "proposal, any grid); TS schemes: ts_midpoint (the "
            "implicit midpoint step in TSTHETA, noise and mobility at the stage, refined on "
            "the Brownian bridge where it fails; not exact, and biased where the noise is "
            "strong and its modes stiff: docs/noise.md), implicit (Crank-Nicolson, frozen "
            "increment as a source) or explicit (added after the step); auto: midpoint in 1D "
-           "pinned, ts_midpoint in 2D, metropolis in 1D periodic",
+           "pinned, midpoint in blocks of 4 in 2D, metropolis in 1D periodic",
            choices=("auto", "midpoint", "metropolis", "ts_midpoint", "implicit", "explicit"),
            role="stream"),
     Option("noise_depth", "int", 12,
@@ -126,6 +127,12 @@ OPTIONS = (
            "is redone as two half steps of the same Brownian path, at most this many levels "
            "below -blister_dt (then the run stops, status 4)",
            check=(lambda v: 0 <= v <= 20, "must be in [0, 20]"), role="run"),
+    Option("block_size", "int", 0,
+           "midpoint: cut the film into patches of this many nodes along each axis, whose "
+           "faces make their own Metropolis moves with the rest of the film fixed, so the "
+           "acceptance does not fall with the grid (any grid, 1D or 2D, pinned or periodic; "
+           "0: the whole film in one move, 1D pinned only; docs/noise.md)",
+           check=_nonnegative(), role="stream"),
     Option("batch", "int", 40, "midpoint and metropolis: members integrated together in one batch",
            check=(lambda v: v >= 1, "must be >= 1"), role="stream"),
     Option("noise_dt", "real", 0.0,
@@ -219,6 +226,9 @@ def _parse(opt, text):
                          f"got '{text}'") from None
 
 
+DEFAULT_BLOCK_2D = 4  # -blister_noise_scheme auto in 2D: blocks of 4 x 4 nodes
+
+
 def read_options(database):
     """Return {name: value} for every option of the table; `database` maps name -> text.
 
@@ -242,8 +252,13 @@ def read_options(database):
         values[opt.name] = value
     if values["noise_scheme"] == "auto":
         one_to_one = values["dim"] == 1 and values["bc"] == "pinned"  # steppers.midpoint.Midpoint
-        values["noise_scheme"] = "midpoint" if one_to_one else \
-            "ts_midpoint" if values["dim"] == 2 else "metropolis"
+        values["noise_scheme"] = "midpoint" if one_to_one or values["block_size"] or \
+            values["dim"] == 2 else "metropolis"
+        if values["dim"] == 2 and not values["block_size"]:
+            values["block_size"] = DEFAULT_BLOCK_2D
+    if values["block_size"] and values["noise_scheme"] != "midpoint":
+        raise InputError(f"-{PREFIX}block_size: only -{PREFIX}noise_scheme midpoint moves "
+                         f"blocks (got {values['noise_scheme']})")
     return values
 
 

@@ -47,8 +47,11 @@ DESCRIPTIONS = {
     "limited_faces": "noise face fluxes scaled by the positivity limiter (cumulative)",
     "snes_failures": "failed Newton solves, retried with a smaller step (cumulative)",
     "step_rejections": "rejected steps (cumulative)",
-    "rejections": "Metropolis steps rejected, the member staying put (cumulative)",
-    "nonpositive": "Metropolis proposals with a node h <= 0, rejected (cumulative)",
+    "rejections": "Metropolis moves rejected, the film staying put (cumulative)",
+    "nonpositive": "Metropolis proposals with a node h <= 0 or no Newton solution, rejected "
+                   "(cumulative)",
+    "moves": "Metropolis moves tried: one a step, or one a block of -blister_block_size "
+             "(cumulative; NaN: not recorded before 2026-12-18)",
 }
 
 

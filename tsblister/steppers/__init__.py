@@ -27,7 +27,8 @@ A stepper has
 The collective ones (heights, interventions, state) are called on every rank of comm.
 """
 
-INTERVENTIONS = ("limited_faces", "snes_failures", "step_rejections", "rejections", "nonpositive")
+INTERVENTIONS = ("limited_faces", "snes_failures", "step_rejections", "rejections", "nonpositive",
+                 "moves")
 BATCHED = ("metropolis", "midpoint")  # noise schemes of BatchedStepper
 
 

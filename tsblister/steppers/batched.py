@@ -13,6 +13,7 @@ from ..lattice import Lattice
 from ..model import Blister
 from ..noise import noise_level
 from ..schedule import save_times
+from .blocks import BlockMidpoint
 from .metropolis import Metropolis
 from .midpoint import Midpoint
 
@@ -32,7 +33,8 @@ class BatchedStepper:
         h0 = Blister(grid, params).initial_height().ravel()
         self.h_start = h0.copy()
         self.level = noise_level(params)
-        kind = Midpoint if self.kind == "midpoint" else Metropolis
+        kind = Metropolis if self.kind == "metropolis" else \
+            BlockMidpoint if params["block_size"] else Midpoint
         self.scheme = kind(lat, params, h0[~lat.free], params["dt"])
         self.n_end = int(np.round(save_times(params)[-1] / params["dt"]))
         self.members = np.zeros(0, dtype=int)
@@ -49,10 +51,12 @@ class BatchedStepper:
         if state is None:
             self.h = np.tile(self.h_start[self.lattice.free], (len(self.members), 1))
             self.n = 0
-            self.counts = np.zeros((2, len(self.members)), dtype=np.int64)
+            self.counts = np.zeros((3, len(self.members)), dtype=np.int64)
         else:
             self.h, self.counts = state["arrays"]["h"], state["arrays"]["counts"]
             self.n = int(state["attrs"]["step"])
+            if len(self.counts) == 2:  # written before the moves were counted: one a step
+                self.counts = np.vstack([np.full(len(self.members), self.n), self.counts])
 
     def advance(self, after_step):
         scheme, level = self.scheme, self.level
@@ -61,9 +65,8 @@ class BatchedStepper:
         while self.n < self.n_end:
             n = self.n
             xi, zeta, u = scheme.inputs(self.members, n >> level, level, n & mask)
-            self.h, lin, accepted, positive = scheme.step(self.h, lin, xi, zeta, u)
-            self.counts[0] += ~accepted
-            self.counts[1] += ~positive
+            self.h, lin, tally = scheme.step(self.h, lin, xi, zeta, u)
+            self.counts += tally
             self.n = n + 1
             after_step()
 
@@ -91,8 +94,9 @@ class BatchedStepper:
     def interventions(self):
         zero = np.zeros(len(self.members))
         return {"limited_faces": zero, "snes_failures": zero, "step_rejections": zero,
-                "rejections": self.counts[0].astype(float),
-                "nonpositive": self.counts[1].astype(float)}
+                "rejections": self.counts[1].astype(float),
+                "nonpositive": self.counts[2].astype(float),
+                "moves": self.counts[0].astype(float)}
 
     def state(self):
         return {"attrs": {"step": self.n, "t": self.time},
@@ -102,9 +106,10 @@ class BatchedStepper:
         pass
 
     def progress(self):
-        done = max(self.n * len(self.members), 1)
-        return f" accepted={1 - self.counts[0].sum() / done:.3f}"
+        moves = max(self.counts[0].sum(), 1)
+        return f" accepted={1 - self.counts[1].sum() / moves:.3f}"
 
     def describe(self):
-        return (f"scheme={self.kind} dt={self.params['dt']:g} (level {self.level}) "
+        blocks = f" blocks of {self.params['block_size']}" if self.params["block_size"] else ""
+        return (f"scheme={self.kind}{blocks} dt={self.params['dt']:g} (level {self.level}) "
                 f"batch={self.params['batch']}")

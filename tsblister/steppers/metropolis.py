@@ -169,8 +169,9 @@ class Metropolis:
         return h + matvec(self.lat.GT, w), w
 
     def step(self, h, lin, xi, zeta, uniform):
-        """One Metropolis step of every member: (new h, its linearization, accepted mask,
-        positive-proposal mask)."""
+        """One Metropolis step of every member: (new h, its linearization, tally), tally
+        (3, members) the step's moves, rejected moves and moves without a positive
+        proposal (here one move a step)."""
         y, w = self.propose(h, lin, xi, zeta)
         positive = np.all(y > 0.0, axis=-1)
         trial = np.where(positive[:, None], y, h)
@@ -181,7 +182,8 @@ class Metropolis:
         accept = positive & (np.log(uniform) < log_alpha)
         for value, old in zip(new.values(), lin.values()):
             value[~accept] = old[~accept]
-        return np.where(accept[:, None], y, h), new, accept, positive
+        tally = np.array([np.ones_like(accept), ~accept, ~positive], dtype=np.int64)
+        return np.where(accept[:, None], y, h), new, tally
 
     # ----- the random input of a step -----
     def inputs(self, realizations, interval, level, position):

@@ -349,8 +349,9 @@ class Midpoint(Metropolis):
 
     def __init__(self, lattice, params, h_fixed, dt):
         if lattice.R is not None or lattice.dim != 1:
-            raise InputError("-blister_noise_scheme midpoint: needs a grid where every face "
-                             "move moves mass (1D, -blister_bc pinned); use metropolis")
+            raise InputError("-blister_noise_scheme midpoint: the whole film in one move needs "
+                             "a grid where every face move moves mass (1D, -blister_bc "
+                             "pinned); give -blister_block_size, or use metropolis")
         super().__init__(lattice, params, h_fixed, dt)
         self.model = Model(lattice, params, h_fixed, dt)
 
@@ -388,7 +389,8 @@ class Midpoint(Metropolis):
             log_u = np.log(uniform)
         steps(h, E, np.ascontiguousarray(xi), log_u, *self._constants(),
                          self.RETURN_TOL, accepted, positive)
-        return h, {"E": E}, accepted, positive
+        tally = np.array([np.ones_like(accepted), ~accepted, ~positive], dtype=np.int64)
+        return h, {"E": E}, tally
 
     def auxiliary(self, realizations, interval, level, position):
         """None: the midpoint proposal has no auxiliary noise."""

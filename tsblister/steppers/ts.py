@@ -530,7 +530,7 @@ class TSStepper:
         counts = {"limited_faces": limited,
                   "snes_failures": failures + self._counted[0],
                   "step_rejections": rejections + self._counted[1],
-                  "rejections": 0, "nonpositive": 0}
+                  "rejections": 0, "nonpositive": 0, "moves": 0}
         return {k: np.array([v]) for k, v in counts.items()}
 
     def state(self):

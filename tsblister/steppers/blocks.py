@@ -1,0 +1,463 @@
+"""The midpoint Metropolis step in blocks (-blister_block_size), on any lattice: 1D and 2D,
+pinned and periodic.
+
+A global Metropolis test accepts or rejects the whole film, so its acceptance falls as the
+grid grows (docs/noise.md). Here the faces are cut into blocks and each block makes its own
+implicit-midpoint move with the rest of the film fixed, accepted or rejected by its own test
+against the Gibbs measure conditioned on the rest. Each such move leaves exp(-E/kT) on
+h > 0 invariant (the map (h, w) -> (h + G^T w, -w) is an involution that keeps volume,
+whether or not G^T is one to one on the block's faces), so every composition of them does,
+and the acceptance depends on the block's size, not the grid's.
+
+The blocks. The nodes are cut into patches of `size` nodes along each axis, shifted by an
+offset drawn at every step; a block is the faces whose lower node lies in a patch (`size`
+faces in 1D, about 2 size^2 in 2D). The patches are coloured by the parity of their index
+along each axis (2 colours in 1D, 4 in 2D), and a step sweeps the colours in the
+symmetric (Strang) order c0 c1 .. c(last) .. c1 c0: the last colour over the whole step, the
+others over its two halves, with the face normals of the Brownian path over each half (its
+bridge: the halves sum to the step's). So each face carries the path's increment over the
+step, and the splitting is symmetric; its error in the dynamics is measured in docs/noise.md.
+
+A block's move, on its nodes n_B (the faces' ends), with the rest of h fixed:
+
+    hb = h_B + G_B^T w / 2,   xi_f(w) = u_f (w_f + dt D_f g_f - ito_f (dm/db - dm/da)),
+
+D_f = m_f(hb)/dV, u_f = 1/sqrt(2 kT dt D_f), g = G dE/dh(hb) with
+dE/dh(hb) = K_B hb + r_B + dV p_adhesion(hb) on n_B (K_B the block of dV lap^2, r_B what
+the rest of the film adds), ito_f = dt kT/(2 dx_f dV) (half the Ito drift: the Stratonovich
+form), as steppers.midpoint in 1D. Its Jacobian is dense (a block has a few dozen faces),
+factored by a compiled LU; Newton iterates on one factorization until it slows (chord
+iterations: fewer factorizations than plain Newton, 1.2 times faster at 41^2).
+"""
+
+import numpy as np
+from numba import njit
+
+from ..jacobian import mobility_point, skew_point
+from ..noise import block_draws, face_normals
+from .metropolis import Metropolis
+
+ACCEPTED, REJECTED, NONPOSITIVE = 0, 1, 2
+
+
+@njit(cache=True)
+def _residual(h_B, w, r_B, K, la, lb, dxf, s, flags, hb, eg, x, parts):
+    """xi(w) of a block into x; False where hb <= 0. parts[f] keeps (u, D, g, r, m_a, m_b,
+    ito) of face f for the Jacobian."""
+    dV, dt, kT, vdw, spring, length = s[0], s[1], s[2], s[3], s[4], s[5]
+    nn, nf = h_B.size, w.size
+    hb[:] = h_B
+    for f in range(nf):
+        d = 0.5 * w[f] / dxf[f]
+        hb[la[f]] -= d
+        hb[lb[f]] += d
+    for i in range(nn):
+        if not hb[i] > 0.0:
+            return False
+    for i in range(nn):
+        acc = r_B[i]
+        for j in range(nn):
+            acc += K[i, j] * hb[j]
+        if vdw or spring:
+            acc += dV * (vdw / (3.0 * hb[i] ** 3) + spring * (hb[i] - length))
+        eg[i] = acc
+    for f in range(nf):
+        a, b = la[f], lb[f]
+        m, m_a, m_b = mobility_point(hb[a], hb[b], flags[1])
+        D = m / dV
+        g = (eg[b] - eg[a]) / dxf[f]
+        ito = 0.5 * dt * kT / (dxf[f] * dV) if flags[0] else 0.0
+        r = w[f] + dt * D * g - ito * (m_b - m_a)
+        u = 1.0 / np.sqrt(2.0 * kT * dt * D)
+        x[f] = u * r
+        parts[f, 0], parts[f, 1], parts[f, 2], parts[f, 3] = u, D, g, r
+        parts[f, 4], parts[f, 5], parts[f, 6] = m_a, m_b, ito
+    return True
+
+
+@njit(cache=True)
+def _jacobian(hb, K, la, lb, dxf, s, flags, parts, A, J):
+    """d xi/dw of a block into J: diag(u) + A G_B^T/2, A = d xi/d hb."""
+    dV, dt, vdw, spring = s[0], s[1], s[3], s[4]
+    nn, nf = hb.size, J.shape[0]
+    A[:, :] = 0.0
+    for f in range(nf):
+        a, b = la[f], lb[f]
+        u, D, g, r, m_a, m_b, ito = (parts[f, 0], parts[f, 1], parts[f, 2], parts[f, 3],
+                                     parts[f, 4], parts[f, 5], parts[f, 6])
+        c = u * (dt * g - 0.5 * r / D) / dV
+        A[f, a] += c * m_a
+        A[f, b] += c * m_b
+        if flags[0]:
+            sa, sb = skew_point(hb[a], hb[b], flags[1])
+            A[f, a] += u * ito * sa
+            A[f, b] += u * ito * sb
+        k = u * dt * D / dxf[f]
+        for j in range(nn):
+            A[f, j] += k * (K[b, j] - K[a, j])
+        if vdw or spring:
+            A[f, b] += k * dV * (spring - vdw / hb[b] ** 4)
+            A[f, a] -= k * dV * (spring - vdw / hb[a] ** 4)
+    for e in range(nf):
+        a, b, q = la[e], lb[e], 0.5 / dxf[e]
+        for f in range(nf):
+            J[f, e] = q * (A[f, b] - A[f, a])
+    for f in range(nf):
+        J[f, f] += parts[f, 0]
+
+
+@njit(cache=True)
+def _lu(J, piv):
+    """LU of J in place, partial pivoting (whole rows swapped): log |det J|, -inf if
+    singular."""
+    n = J.shape[0]
+    logdet = 0.0
+    for k in range(n):
+        p, big = k, abs(J[k, k])
+        for i in range(k + 1, n):
+            if abs(J[i, k]) > big:
+                p, big = i, abs(J[i, k])
+        piv[k] = p
+        if not big > 0.0:
+            return -np.inf
+        if p != k:
+            for j in range(n):
+                J[k, j], J[p, j] = J[p, j], J[k, j]
+        logdet += np.log(big)
+        inverse = 1.0 / J[k, k]
+        for i in range(k + 1, n):
+            l = J[i, k] * inverse
+            J[i, k] = l
+            if l != 0.0:
+                for j in range(k + 1, n):
+                    J[i, j] -= l * J[k, j]
+    return logdet
+
+
+@njit(cache=True)
+def _lu_solve(LU, piv, b):
+    """b <- J^-1 b from _lu's factors."""
+    n = LU.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            b[k], b[p] = b[p], b[k]
+    for k in range(n):
+        for i in range(k + 1, n):
+            b[i] -= LU[i, k] * b[k]
+    for k in range(n - 1, -1, -1):
+        t = b[k]
+        for j in range(k + 1, n):
+            t -= LU[k, j] * b[j]
+        b[k] = t / LU[k, k]
+
+
+@njit(cache=True)
+def _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x, parts,
+            A, J, piv, fall):
+    """The move w with xi(w) = target from w (in place), solved or not: chord iterations on
+    the Jacobian of the first iterate, refactored at the current w (a Newton step) whenever
+    the largest residual falls by less than half; a step that would take a node of hb below
+    a tenth of its value is shortened to stop there. One deterministic function of
+    (h_B, target, the start), as the exactness check needs. x, parts and hb are left at
+    the final w."""
+    nn, nf = h_B.size, w.size
+    step = np.empty(nf)
+    last = -1.0  # no factors yet
+    for _ in range(steps):
+        if not _residual(h_B, w, r_B, K, la, lb, dxf, s, flags, hb, eg, x, parts):
+            return False
+        worst = 0.0
+        for f in range(nf):
+            worst = max(worst, abs(x[f] - target[f]))
+        if worst <= tol:
+            return True
+        if not worst <= 0.5 * last:  # the first, slow or not finite: factor here
+            _jacobian(hb, K, la, lb, dxf, s, flags, parts, A, J)
+            if not np.isfinite(_lu(J, piv)):
+                return False
+        last = worst
+        for f in range(nf):
+            step[f] = x[f] - target[f]
+        _lu_solve(J, piv, step)
+        fall[:] = 0.0
+        for f in range(nf):
+            d = 0.5 * step[f] / dxf[f]
+            fall[la[f]] -= d
+            fall[lb[f]] += d
+        room = 1.0
+        for i in range(nn):
+            if fall[i] > 0.0 and 0.9 * hb[i] / fall[i] < room:
+                room = 0.9 * hb[i] / fall[i]
+        for f in range(nf):
+            if not np.isfinite(step[f]):
+                return False
+            w[f] -= room * step[f]
+    return False
+
+
+@njit(cache=True)
+def _adhesion_energy(h, s):
+    vdw, spring, length = s[3], s[4], s[5]
+    return -vdw / (6.0 * h * h) + 0.5 * spring * (h - length) ** 2
+
+
+@njit(cache=True)
+def block_move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_val, Q_ptr,
+               Q_idx, Q_val, bvec, c, L_rows, s, flags, steps, tol, return_tol, w):
+    """One Metropolis move of a block of a member's film h (free nodes; in place if
+    accepted) for the face normals `target`: (ACCEPTED, REJECTED or NONPOSITIVE (Newton
+    failed or y <= 0), the log acceptance ratio); w: the block's face moves (out).
+
+    The block: its nodes, each face's ends la, lb in them and spacing dxf, K = dV lap^2 on
+    its nodes, `rows` the nodes whose psi it changes and L_rows = lap there on its nodes;
+    of the whole film: lap (L_*) and dV lap^2 (Q_*) as CSR, bvec and c = dV lap bvec."""
+    nn, nf = nodes.size, la.size
+    dV, kT = s[0], s[2]
+    h_B = np.empty(nn)
+    r_B = np.empty(nn)
+    for i in range(nn):
+        h_B[i] = h[nodes[i]]
+    for i in range(nn):  # r_B = dE/dh(h)_B - K h_B, the rest of the film's part
+        acc = c[nodes[i]]
+        for k in range(Q_ptr[nodes[i]], Q_ptr[nodes[i] + 1]):
+            acc += Q_val[k] * h[Q_idx[k]]
+        for j in range(nn):
+            acc -= K[i, j] * h_B[j]
+        r_B[i] = acc
+    hb, eg, fall = np.empty(nn), np.empty(nn), np.empty(nn)
+    x_f, x_r = np.empty(nf), np.empty(nf)
+    parts, A, J = np.empty((nf, 7)), np.empty((nf, nn)), np.empty((nf, nf))
+    piv = np.empty(nf, np.int64)
+    w[:] = 0.0
+    if not _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x_f,
+                   parts, A, J, piv, fall):
+        return NONPOSITIVE, -np.inf
+    y_B = h_B.copy()
+    for f in range(nf):
+        y_B[la[f]] -= w[f] / dxf[f]
+        y_B[lb[f]] += w[f] / dxf[f]
+    for i in range(nn):
+        if not y_B[i] > 0.0:
+            return NONPOSITIVE, -np.inf
+    _jacobian(hb, K, la, lb, dxf, s, flags, parts, A, J)
+    logdet_f = _lu(J, piv)
+    back = -w
+    if not np.isfinite(logdet_f) or not _residual(y_B, back, r_B, K, la, lb, dxf, s, flags,
+                                                  hb, eg, x_r, parts):
+        return REJECTED, -np.inf
+    _jacobian(hb, K, la, lb, dxf, s, flags, parts, A, J)
+    logdet_r = _lu(J, piv)
+    if not np.isfinite(logdet_r):
+        return REJECTED, -np.inf
+    quad = 0.0
+    for f in range(nf):
+        quad += x_f[f] * x_f[f] - x_r[f] * x_r[f]
+    target_r = x_r.copy()
+    back[:] = 0.0
+    if not _newton(y_B, r_B, target_r, back, K, la, lb, dxf, s, flags, steps, tol, hb, eg,
+                   x_r, parts, A, J, piv, fall):
+        return REJECTED, -np.inf
+    size, miss = 0.0, 0.0
+    for f in range(nf):
+        size = max(size, abs(w[f]))
+        miss = max(miss, abs(back[f] + w[f]))
+    if not miss <= return_tol * size:
+        return REJECTED, -np.inf
+    dE = 0.0
+    for i in range(rows.size):  # psi = lap h + bvec changes on `rows` only
+        psi = bvec[rows[i]]
+        for k in range(L_ptr[rows[i]], L_ptr[rows[i] + 1]):
+            psi += L_val[k] * h[L_idx[k]]
+        change = 0.0
+        for j in range(nn):
+            change += L_rows[i, j] * (y_B[j] - h_B[j])
+        dE += 0.5 * ((psi + change) ** 2 - psi * psi)
+    if s[3] or s[4]:
+        for i in range(nn):
+            dE += _adhesion_energy(y_B[i], s) - _adhesion_energy(h_B[i], s)
+    log_alpha = -dV * dE / kT + 0.5 * quad + logdet_r - logdet_f
+    if not log_u < log_alpha:
+        return REJECTED, log_alpha
+    for i in range(nn):
+        h[nodes[i]] = y_B[i]
+    return ACCEPTED, log_alpha
+
+
+@njit(cache=True)
+def member_step(h, noise, log_u, sweep_colour, sweep_noise, colour_ptr, face_ptr, faces, la,
+                lb, dxf, node_ptr, nodes, K_ptr, K, row_ptr, rows, LR_ptr, L_rows, L_ptr,
+                L_idx, L_val, Q_ptr, Q_idx, Q_val, bvec, c, s_whole, s_half, flags, steps,
+                tol, return_tol, tally):
+    """One step of a member's film h (in place): the sweeps over the colours of a packed
+    partition (Blocks.partition), each block's move by block_move with the face normals
+    noise[sweep_noise] (0 and 2 the step's halves, 1 the whole), the step's j-th move
+    testing log_u[j]; tally += (moves, rejected, nonpositive)."""
+    j = 0
+    for sweep in range(sweep_colour.size):
+        which = sweep_noise[sweep]
+        s = s_whole if which == 1 else s_half
+        colour = sweep_colour[sweep]
+        for blk in range(colour_ptr[colour], colour_ptr[colour + 1]):
+            f0, f1 = face_ptr[blk], face_ptr[blk + 1]
+            n0, n1 = node_ptr[blk], node_ptr[blk + 1]
+            r0, r1 = row_ptr[blk], row_ptr[blk + 1]
+            target = np.empty(f1 - f0)
+            for f in range(f0, f1):
+                target[f - f0] = noise[which, faces[f]]
+            outcome, _ = block_move(
+                h, target, log_u[j], nodes[n0:n1], la[f0:f1], lb[f0:f1], dxf[f0:f1],
+                K[K_ptr[blk]:K_ptr[blk + 1]].reshape(n1 - n0, n1 - n0), rows[r0:r1], L_ptr,
+                L_idx, L_val, Q_ptr, Q_idx, Q_val, bvec, c,
+                L_rows[LR_ptr[blk]:LR_ptr[blk + 1]].reshape(r1 - r0, n1 - n0), s, flags,
+                steps, tol, return_tol, np.empty(f1 - f0))
+            j += 1
+            tally[0] += 1
+            if outcome != ACCEPTED:
+                tally[1] += 1
+            if outcome == NONPOSITIVE:
+                tally[2] += 1
+
+
+class Block:
+    """One block of a partition, packed for block_move."""
+
+    def __init__(self, lattice, faces, L, Q):
+        self.faces = faces
+        ends = np.concatenate([lattice.lo_free[faces], lattice.hi_free[faces]])
+        self.nodes = np.unique(ends)
+        self.la = np.searchsorted(self.nodes, lattice.lo_free[faces])
+        self.lb = np.searchsorted(self.nodes, lattice.hi_free[faces])
+        self.dxf = lattice.dx[faces].astype(float)
+        self.K = Q[self.nodes][:, self.nodes].toarray()
+        self.rows = np.unique(L[self.nodes].indices)
+        self.L_rows = L[self.rows][:, self.nodes].toarray()
+
+
+class Blocks:
+    """The partitions of a lattice's faces into blocks (one per offset, built when first
+    drawn) and the film-wide operators of block_move."""
+
+    def __init__(self, lattice, size, bvec):
+        self.lat, self.size = lattice, size
+        self.L = lattice.lap_free.tocsr()
+        self.L.sort_indices()
+        self.Q = (lattice.dV * (self.L @ self.L)).tocsr()
+        self.Q.sort_indices()
+        self.bvec = np.asarray(bvec, dtype=float)
+        self.c = lattice.dV * (self.L @ self.bvec)
+        shape = lattice.shape  # numpy order: (ny, nx) in 2D
+        coords = np.unravel_index(np.flatnonzero(lattice.free), shape)
+        self.lower = np.array([c[lattice.lo_free] for c in coords])  # per numpy axis
+        self.colours = 2 ** lattice.dim
+        # patches of any offset, at most; a step moves each block once or twice
+        self.most = int(np.prod([-(-n // size) + 1 for n in shape]))
+        self._cache = {}
+
+    def offsets(self, word):
+        """Per-axis offsets (numpy order) of the patches, from one random word."""
+        return tuple(int(word // self.size ** a) % self.size for a in range(self.lat.dim))
+
+    def groups(self, offset):
+        """The Blocks of the patches shifted by `offset` (per numpy axis), by colour."""
+        patch = [(self.lower[a] - offset[a]) // self.size for a in range(self.lat.dim)]
+        colour = sum((p % 2) << a for a, p in enumerate(patch))
+        key = np.zeros(self.lower.shape[1], dtype=np.int64)
+        for p in patch:
+            key = key * (p.max() + 2) + (p + 1)
+        groups = []
+        for c in range(self.colours):
+            faces = np.flatnonzero(colour == c)
+            groups.append([Block(self.lat, faces[key[faces] == k], self.L, self.Q)
+                           for k in np.unique(key[faces])])
+        return groups
+
+    def partition(self, offset):
+        """The blocks of `offset`, packed for member_step (built when first drawn, then
+        kept: at most size^dim partitions)."""
+        if offset not in self._cache:
+            self._cache[offset] = self._pack(self.groups(offset))
+        return self._cache[offset]
+
+    @staticmethod
+    def _pack(groups):
+        """The blocks of a partition as flat arrays with pointers (member_step's
+        colour_ptr .. L_rows), colour by colour."""
+        blocks = [b for group in groups for b in group]
+
+        def ptr(sizes):
+            return np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+
+        def cat(parts, dtype):
+            return np.concatenate([np.ravel(p) for p in parts]).astype(dtype)
+
+        return (ptr([len(g) for g in groups]), ptr([b.faces.size for b in blocks]),
+                cat([b.faces for b in blocks], np.int64), cat([b.la for b in blocks], np.int64),
+                cat([b.lb for b in blocks], np.int64), cat([b.dxf for b in blocks], float),
+                ptr([b.nodes.size for b in blocks]), cat([b.nodes for b in blocks], np.int64),
+                ptr([b.K.size for b in blocks]), cat([b.K for b in blocks], float),
+                ptr([b.rows.size for b in blocks]), cat([b.rows for b in blocks], np.int64),
+                ptr([b.L_rows.size for b in blocks]), cat([b.L_rows for b in blocks], float))
+
+    def sweeps(self):
+        """(colour, which noise: 0 and 2 the halves, 1 the whole step) in Strang order."""
+        last = self.colours - 1
+        return ([(c, 0) for c in range(last)] + [(last, 1)] +
+                [(c, 2) for c in reversed(range(last))])
+
+
+class BlockMidpoint(Metropolis):
+    """The midpoint Metropolis step in blocks (-blister_block_size > 0): see the module."""
+
+    NEWTON_STEPS = 60
+    NEWTON_TOL = 1e-10
+    RETURN_TOL = 1e-8
+
+    def __init__(self, lattice, params, h_fixed, dt):
+        super().__init__(lattice, params, h_fixed, dt)
+        self.blocks = Blocks(lattice, params["block_size"], self.bvec)
+        s = np.array([lattice.dV, dt, self.kT, params["vdw"], params["spring"],
+                      params["spring_length"]])
+        self.scalars = (s, s.copy())
+        self.scalars[1][1] = 0.5 * dt
+        self.flags = np.array([bool(params["ito_correction"]), params["mobility"] == "entropy"])
+        self.words = np.zeros(0, np.int64)
+
+    def _factorizations(self):
+        """None: each block factors its own dense Jacobian."""
+
+    def inputs(self, realizations, interval, level, position):
+        """The path's face normals over the step and over its two halves, and per member
+        the blocks' uniforms and the word that draws the patches' offset."""
+        xi = face_normals(self.seed, realizations, interval, level, position, self.lat.lo,
+                          self.lat.component, self._path)
+        halves = np.array([face_normals(self.seed, realizations, interval, level + 1,
+                                        2 * position + half, self.lat.lo, self.lat.component,
+                                        self._path) for half in (0, 1)])
+        u, words = block_draws(self.seed, realizations, interval, level, position,
+                               2 * self.blocks.most, 2 ** 31)
+        self.words = words
+        return xi, halves, u
+
+    def linearization(self, h):
+        return {"E": self.energy(h)}
+
+    def step(self, h, lin, xi, zeta, uniform):
+        """One step of every member: (new h, {E}, tally of moves, rejected, nonpositive)."""
+        h = np.array(h, dtype=float)
+        tally = np.zeros((h.shape[0], 3), np.int64)
+        b, L, Q = self.blocks, self.blocks.L, self.blocks.Q
+        noise = np.ascontiguousarray(np.stack([zeta[0], xi, zeta[1]], axis=1))
+        with np.errstate(divide="ignore"):
+            log_u = np.log(uniform)
+        colours, which = (np.array(v, dtype=np.int64) for v in zip(*b.sweeps()))
+        for k in range(h.shape[0]):
+            member_step(h[k], noise[k], log_u[k], colours, which,
+                        *b.partition(b.offsets(self.words[k])), L.indptr,
+                        L.indices, L.data, Q.indptr, Q.indices, Q.data, b.bvec, b.c,
+                        *self.scalars, self.flags, self.NEWTON_STEPS, self.NEWTON_TOL,
+                        self.RETURN_TOL, tally[k])
+        return h, {"E": self.energy(h)}, tally.T.copy()
+
+    def auxiliary(self, realizations, interval, level, position):
+        return None

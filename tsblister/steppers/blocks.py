@@ -440,10 +440,11 @@ class BlockMidpoint(Metropolis):
         return xi, halves, u
 
     def linearization(self, h):
-        return {"E": self.energy(h)}
+        """Nothing: a block's move needs only the film."""
+        return {}
 
     def step(self, h, lin, xi, zeta, uniform):
-        """One step of every member: (new h, {E}, tally of moves, rejected, nonpositive)."""
+        """One step of every member: (new h, {}, tally of moves, rejected, nonpositive)."""
         h = np.array(h, dtype=float)
         tally = np.zeros((h.shape[0], 3), np.int64)
         b, L, Q = self.blocks, self.blocks.L, self.blocks.Q
@@ -457,7 +458,4 @@ class BlockMidpoint(Metropolis):
                         L.indices, L.data, Q.indptr, Q.indices, Q.data, b.bvec, b.c,
                         *self.scalars, self.flags, self.NEWTON_STEPS, self.NEWTON_TOL,
                         self.RETURN_TOL, tally[k])
-        return h, {"E": self.energy(h)}, tally.T.copy()
-
-    def auxiliary(self, realizations, interval, level, position):
-        return None
+        return h, lin, tally.T.copy()

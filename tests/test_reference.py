@@ -29,6 +29,19 @@ def euler_maruyama(orientation):
     return diagnose(out[:, 0])
 
 
+def assert_on_the_path(got, em, mirror, keys, label):
+    """A scheme's values against EM on its path, realization by realization: the mean of
+    the relative differences within 3 SE of zero, their rms under a quarter of that against
+    EM on the mirror path (the same law, another path)."""
+    for key in keys:
+        rel = got[key] / em[key] - 1.0
+        apart = got[key] / mirror[key] - 1.0
+        assert abs(rel.mean()) < 3.0 * rel.std(ddof=1) / np.sqrt(rel.size), (key, rel)
+        assert np.sqrt(np.mean(rel ** 2)) < 0.25 * np.sqrt(np.mean(apart ** 2)), (key, apart)
+        print(f"{label} {key}: mean {rel.mean():+.2e} rms {np.sqrt(np.mean(rel ** 2)):.2e}, "
+              f"mirror rms {np.sqrt(np.mean(apart ** 2)):.2e}")
+
+
 def test_the_exact_midpoint_scheme_follows_euler_maruyama_on_its_path(tmp_path):
     """Realization by realization at t = 1e-5 (40 steps of options/n8.opts): the paired
     differences of R, the front and H are within 3 SE of zero, and their rms is under a
@@ -42,12 +55,8 @@ def test_the_exact_midpoint_scheme_follows_euler_maruyama_on_its_path(tmp_path):
     with h5py.File(out) as f:
         exact = {k: f["ensemble"][k][:, -1] for k in ("R", "front", "H")}
         assert abs(f["diagnostics/t"][-1] - T_END) < 1e-12
-    em, mirror = euler_maruyama(1.0), euler_maruyama(-1.0)
-    for key in ("R", "front", "H"):
-        rel = exact[key] / em[key] - 1.0
-        apart = exact[key] / mirror[key] - 1.0
-        assert abs(rel.mean()) < 3.0 * rel.std(ddof=1) / np.sqrt(MEMBERS), (key, rel)
-        assert np.sqrt(np.mean(rel ** 2)) < 0.25 * np.sqrt(np.mean(apart ** 2)), (key, apart)
+    assert_on_the_path(exact, euler_maruyama(1.0), euler_maruyama(-1.0), ("R", "front", "H"),
+                       "exact")
 
 
 NODES_2D, MEMBERS_2D, T_2D = 17, 8, 1e-4
@@ -109,11 +118,5 @@ def test_2d_schemes_follow_euler_maruyama_on_their_path(tmp_path, scheme):
     with h5py.File(out) as f:
         ts = {k: f["ensemble"][k][:, -1] for k in ("R", "front", "H")}
         assert abs(f["diagnostics/t"][-1] - T_2D) < 1e-12
-    em, mirror = euler_maruyama_2d(1.0), euler_maruyama_2d(-1.0)
-    for key in ("R", "H"):  # the front moves by whole nodes: the same on 8 of 8 paths here
-        rel = ts[key] / em[key] - 1.0
-        apart = ts[key] / mirror[key] - 1.0
-        assert abs(rel.mean()) < 3.0 * rel.std(ddof=1) / np.sqrt(MEMBERS_2D), (key, rel)
-        assert np.sqrt(np.mean(rel ** 2)) < 0.25 * np.sqrt(np.mean(apart ** 2)), (key, apart)
-        print(f"{scheme} {key}: mean {rel.mean():+.2e} rms {np.sqrt(np.mean(rel ** 2)):.2e}, "
-              f"mirror rms {np.sqrt(np.mean(apart ** 2)):.2e}")
+    # the front moves by whole nodes: the same on 8 of 8 paths here
+    assert_on_the_path(ts, euler_maruyama_2d(1.0), euler_maruyama_2d(-1.0), ("R", "H"), scheme)

@@ -36,6 +36,7 @@ from numba import njit
 from ..jacobian import mobility_point, skew_point
 from ..noise import block_draws, face_normals
 from .metropolis import Metropolis
+from .midpoint import fraction_to_boundary
 
 ACCEPTED, REJECTED, NONPOSITIVE = 0, 1, 2
 
@@ -185,10 +186,7 @@ def _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x
             d = 0.5 * step[f] / dxf[f]
             fall[la[f]] -= d
             fall[lb[f]] += d
-        room = 1.0
-        for i in range(nn):
-            if fall[i] > 0.0 and 0.9 * hb[i] / fall[i] < room:
-                room = 0.9 * hb[i] / fall[i]
+        room = fraction_to_boundary(hb, fall)
         for f in range(nf):
             if not np.isfinite(step[f]):
                 return False
@@ -421,6 +419,7 @@ class BlockMidpoint(Metropolis):
         self.scalars = (s, s.copy())
         self.scalars[1][1] = 0.5 * dt
         self.flags = np.array([bool(params["ito_correction"]), params["mobility"] == "entropy"])
+        self.sweeps = tuple(np.array(v, dtype=np.int64) for v in zip(*self.blocks.sweeps()))
         self.words = np.zeros(0, np.int64)
 
     def _factorizations(self):
@@ -451,9 +450,8 @@ class BlockMidpoint(Metropolis):
         noise = np.ascontiguousarray(np.stack([zeta[0], xi, zeta[1]], axis=1))
         with np.errstate(divide="ignore"):
             log_u = np.log(uniform)
-        colours, which = (np.array(v, dtype=np.int64) for v in zip(*b.sweeps()))
         for k in range(h.shape[0]):
-            member_step(h[k], noise[k], log_u[k], colours, which,
+            member_step(h[k], noise[k], log_u[k], *self.sweeps,
                         *b.partition(b.offsets(self.words[k])), L.indptr,
                         L.indices, L.data, Q.indptr, Q.indices, Q.data, b.bvec, b.c,
                         *self.scalars, self.flags, self.NEWTON_STEPS, self.NEWTON_TOL,

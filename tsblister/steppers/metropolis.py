@@ -64,6 +64,11 @@ def adhesion_energy(h, vdw, spring, spring_length):
     return e
 
 
+def tally_of(accepted, positive):
+    """(moves, rejected, nonpositive) per member of a step that makes one move a member."""
+    return np.array([np.ones_like(accepted), ~accepted, ~positive], dtype=np.int64)
+
+
 class Metropolis:
     """The Metropolis step of a batch of members on a `Lattice` (arrays: (members, nodes)
     for heights, (members, faces) for face quantities)."""
@@ -182,8 +187,7 @@ class Metropolis:
         accept = positive & (np.log(uniform) < log_alpha)
         for value, old in zip(new.values(), lin.values()):
             value[~accept] = old[~accept]
-        tally = np.array([np.ones_like(accept), ~accept, ~positive], dtype=np.int64)
-        return np.where(accept[:, None], y, h), new, tally
+        return np.where(accept[:, None], y, h), new, tally_of(accept, positive)
 
     # ----- the random input of a step -----
     def inputs(self, realizations, interval, level, position):

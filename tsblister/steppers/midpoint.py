@@ -31,7 +31,7 @@ from numba import njit
 from ..banded import lu_factor, lu_solve, lu_width
 from ..jacobian import mobility_point, skew_point
 from ..options import InputError
-from .metropolis import Metropolis
+from .metropolis import Metropolis, tally_of
 
 KL = 3  # the bandwidth of G lap^2 G^T in 1D: the Jacobian has 7 diagonals
 WIDTH = lu_width(KL)
@@ -183,6 +183,17 @@ def _jacobian(hb, s, flags, band, parts, ab):
 
 
 @njit(cache=True)
+def fraction_to_boundary(hb, fall):
+    """The fraction of a Newton step that takes no node of hb below a tenth of its value,
+    hb falling by `fall` over the whole step (at most 1)."""
+    room = 1.0
+    for i in range(hb.size):
+        if fall[i] > 0.0 and 0.9 * hb[i] / fall[i] < room:
+            room = 0.9 * hb[i] / fall[i]
+    return room
+
+
+@njit(cache=True)
 def newton(base, target, w, fixed, s, flags, band, steps, tol, hb, eg, psi, x, parts, ab,
            piv, step):
     """The move w with xi_base(w) = target, by Newton from w (in place): solved or not. A
@@ -207,12 +218,10 @@ def newton(base, target, w, fixed, s, flags, band, steps, tol, hb, eg, psi, x, p
         for f in range(F):
             step[f] = x[f] - target[f]
         lu_solve(ab, piv, step, KL)
-        room = 1.0
         _gt(step, psi)  # psi: scratch until the next _noise_of
         for i in range(n):
-            fall = 0.5 * psi[i] / s[0]  # hb falls by G^T step / 2
-            if fall > 0.0 and 0.9 * hb[i] / fall < room:
-                room = 0.9 * hb[i] / fall
+            psi[i] = 0.5 * psi[i] / s[0]  # hb falls by G^T step / 2
+        room = fraction_to_boundary(hb, psi)
         for f in range(F):
             if not np.isfinite(step[f]):
                 return False
@@ -389,8 +398,7 @@ class Midpoint(Metropolis):
             log_u = np.log(uniform)
         steps(h, E, np.ascontiguousarray(xi), log_u, *self._constants(),
                          self.RETURN_TOL, accepted, positive)
-        tally = np.array([np.ones_like(accepted), ~accepted, ~positive], dtype=np.int64)
-        return h, {"E": E}, tally
+        return h, {"E": E}, tally_of(accepted, positive)
 
     def auxiliary(self, realizations, interval, level, position):
         """None: the midpoint proposal has no auxiliary noise."""

@@ -24,9 +24,10 @@
    and with multigrid, in rounds that alternate the runs; median, minimum and maximum over
    the rounds, and the growth from 81^2 to 321^2 at the same relative noise.
 6. The 2D default noisy step, the midpoint scheme in blocks of 4 (N = 1 and 4, 1 rank,
-   bench/block_case.py in its own process, timed inside it after two warm-up steps): ms
-   per member-step at 41^2 and 81^2, dt = 2e-7, in rounds alternating the runs; median,
-   minimum and maximum, the block moves a step and their acceptance.
+   bench/block_case.py in its own process, its partitions built first and the steps timed
+   inside it after two warm-up steps): ms per member-step at 41^2, 81^2 and 161^2,
+   dt = 2e-7, in rounds alternating the runs; median, minimum and maximum, the block moves
+   a step and their acceptance.
 
 Each case runs in its own process (bench/case.py) with a time limit; a case that fails or
 runs out of time is reported as such in the table, not left out.
@@ -370,7 +371,8 @@ def section_midpoint(quick, timeout):
     return lines
 
 
-BLOCK_RUNS = ((41, 2e-7, 4, 1.0), (41, 2e-7, 4, 4.0), (81, 2e-7, 4, 1.0))
+BLOCK_RUNS = ((41, 2e-7, 4, 1.0), (41, 2e-7, 4, 4.0), (81, 2e-7, 4, 1.0),
+              (161, 2e-7, 4, 1.0))
 
 
 def section_blocks(quick, timeout):

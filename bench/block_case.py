@@ -2,11 +2,12 @@
 BLOCK MEMBERS STEPS N` (1 rank, in process).
 
 Builds the batched scheme of a 2D run (options/n0_2d.opts's blister on NODES^2, noise N on
-the path of 8 dt), makes two warm-up steps (numba's cache, the first partitions), then
-times STEPS steps of MEMBERS members and prints one JSON line: ms per member-step, moves a
-member-step, the fraction of them accepted.
+the path of 8 dt), builds every partition of the blocks (a run keeps them), makes two
+warm-up steps (numba's cache), then times STEPS steps of MEMBERS members and prints one
+JSON line: ms per member-step, moves a member-step, the fraction of them accepted.
 """
 
+import itertools
 import json
 import sys
 import time
@@ -34,6 +35,8 @@ def main(argv):
     lattice = Lattice(grid.sizes, grid.spacing, grid.periodic)
     h0 = Blister(grid, params).initial_height().ravel()
     scheme = BlockMidpoint(lattice, params, h0[~lattice.free], dt)
+    for offset in itertools.product(range(block), repeat=2):  # a long run's kept partitions
+        scheme.blocks.partition(offset)
     who = np.arange(members)
     h = np.tile(h0[lattice.free], (members, 1))
     lin = scheme.linearization(h)

@@ -164,11 +164,15 @@ def exact_start(dim, bc, n, amplitude, chains):
 # (a_max dt >= 1e3).
 BLOCKS = [
     pytest.param(1, "periodic", 32, 1.34, 1e-5, 48, 400, 5, False, 8, id="1D-periodic-rms10%"),
+    pytest.param(1, "periodic", 32, 4.0, 1e-5, 48, 400, 5, False, 8, id="1D-periodic-rms30%"),
     pytest.param(1, "periodic", 32, 8.0, 1e-5, 48, 400, 5, True, 8, id="1D-periodic-binds"),
+    pytest.param(1, "pinned", 17, 0.1, 1e-4, 96, 300, 5, False, 4, id="1D-pinned-rms10%"),
     pytest.param(1, "pinned", 17, 0.3, 1e-4, 96, 300, 5, False, 4, id="1D-pinned-rms30%"),
     pytest.param(1, "pinned", 17, 0.4, 1e-4, 96, 300, 5, True, 4, id="1D-pinned-binds"),
     pytest.param(2, "periodic", 8, 1.05, 5e-4, 48, 150, 3, False, 3, id="2D-periodic-rms10%"),
+    pytest.param(2, "periodic", 8, 3.14, 5e-4, 48, 150, 3, False, 3, id="2D-periodic-rms30%"),
     pytest.param(2, "periodic", 8, 4.0, 5e-4, 48, 150, 3, True, 3, id="2D-periodic-binds"),
+    pytest.param(2, "pinned", 9, 0.1, 5e-4, 48, 150, 3, False, 3, id="2D-pinned-rms10%"),
     pytest.param(2, "pinned", 9, 0.3, 5e-4, 48, 150, 3, False, 3, id="2D-pinned-rms30%"),
     pytest.param(2, "pinned", 9, 0.4, 5e-4, 48, 150, 3, True, 3, id="2D-pinned-binds"),
 ]

@@ -25,9 +25,11 @@ A block's move, on its nodes n_B (the faces' ends), with the rest of h fixed:
 D_f = m_f(hb)/dV, u_f = 1/sqrt(2 kT dt D_f), g = G dE/dh(hb) with
 dE/dh(hb) = K_B hb + r_B + dV p_adhesion(hb) on n_B (K_B the block of dV lap^2, r_B what
 the rest of the film adds), ito_f = dt kT/(2 dx_f dV) (half the Ito drift: the Stratonovich
-form), as steppers.midpoint in 1D. Its Jacobian is dense (a block has a few dozen faces),
-factored by a compiled LU; Newton iterates on one factorization until it slows (chord
-iterations: fewer factorizations than plain Newton, 1.2 times faster at 41^2).
+form), as steppers.midpoint in 1D. Its Jacobian diag(u) (I + B G_B^T / 2) is dense (a block
+has a few dozen faces); it is factored in node space, I + G_B^T B / 2 by a compiled LU (24
+nodes against 32 faces for a 2D block of 4: a short 41^2 run takes 0.84 of the time of the
+face-space LU), and Newton iterates on one factorization until it slows (chord iterations:
+fewer factorizations than plain Newton, 1.2 times faster at 41^2).
 """
 
 import numpy as np
@@ -77,34 +79,60 @@ def _residual(h_B, w, r_B, K, la, lb, dxf, s, flags, hb, eg, x, parts):
 
 
 @njit(cache=True)
-def _jacobian(hb, K, la, lb, dxf, s, flags, parts, A, J):
-    """d xi/dw of a block into J: diag(u) + A G_B^T/2, A = d xi/d hb."""
+def _jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv):
+    """Factors of d xi/dw = U (I + B G_B^T / 2) of a block, U = diag(u), B = U^-1 d xi/d hb,
+    in node space: M = I + G_B^T B / 2 (nodes x nodes, fewer than the faces in 2D) by LU
+    into M and piv (det(I + B C) = det(I + C B)); log |det d xi/dw|, -inf if singular."""
     dV, dt, vdw, spring = s[0], s[1], s[3], s[4]
-    nn, nf = hb.size, J.shape[0]
-    A[:, :] = 0.0
+    nn, nf = hb.size, la.size
+    B[:, :] = 0.0
+    logdet = 0.0
     for f in range(nf):
         a, b = la[f], lb[f]
         u, D, g, r, m_a, m_b, ito = (parts[f, 0], parts[f, 1], parts[f, 2], parts[f, 3],
                                      parts[f, 4], parts[f, 5], parts[f, 6])
-        c = u * (dt * g - 0.5 * r / D) / dV
-        A[f, a] += c * m_a
-        A[f, b] += c * m_b
+        logdet += np.log(u)
+        c = (dt * g - 0.5 * r / D) / dV
+        B[f, a] += c * m_a
+        B[f, b] += c * m_b
         if flags[0]:
             sa, sb = skew_point(hb[a], hb[b], flags[1])
-            A[f, a] += u * ito * sa
-            A[f, b] += u * ito * sb
-        k = u * dt * D / dxf[f]
+            B[f, a] += ito * sa
+            B[f, b] += ito * sb
+        k = dt * D / dxf[f]
         for j in range(nn):
-            A[f, j] += k * (K[b, j] - K[a, j])
+            B[f, j] += k * (K[b, j] - K[a, j])
         if vdw or spring:
-            A[f, b] += k * dV * (spring - vdw / hb[b] ** 4)
-            A[f, a] -= k * dV * (spring - vdw / hb[a] ** 4)
-    for e in range(nf):
-        a, b, q = la[e], lb[e], 0.5 / dxf[e]
-        for f in range(nf):
-            J[f, e] = q * (A[f, b] - A[f, a])
+            B[f, b] += k * dV * (spring - vdw / hb[b] ** 4)
+            B[f, a] -= k * dV * (spring - vdw / hb[a] ** 4)
+    M[:, :] = 0.0
+    for i in range(nn):
+        M[i, i] = 1.0
     for f in range(nf):
-        J[f, f] += parts[f, 0]
+        a, b, q = la[f], lb[f], 0.5 / dxf[f]
+        for j in range(nn):
+            M[b, j] += q * B[f, j]
+            M[a, j] -= q * B[f, j]
+    return logdet + _lu(M, piv)
+
+
+@njit(cache=True)
+def _solve(B, M, piv, la, lb, dxf, parts, r, z):
+    """r <- (d xi/dw)^-1 r from _jacobian's factors (Woodbury:
+    (I + B C)^-1 = I - B (I + C B)^-1 C, C = G_B^T / 2); z: node-space work."""
+    nn, nf = z.size, r.size
+    z[:] = 0.0
+    for f in range(nf):
+        r[f] /= parts[f, 0]
+        q = 0.5 * r[f] / dxf[f]
+        z[lb[f]] += q
+        z[la[f]] -= q
+    _lu_solve(M, piv, z)
+    for f in range(nf):
+        acc = 0.0
+        for j in range(nn):
+            acc += B[f, j] * z[j]
+        r[f] -= acc
 
 
 @njit(cache=True)
@@ -155,7 +183,7 @@ def _lu_solve(LU, piv, b):
 
 @njit(cache=True)
 def _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x, parts,
-            A, J, piv, fall):
+            B, M, piv, fall):
     """The move w with xi(w) = target from w (in place), solved or not: chord iterations on
     the Jacobian of the first iterate, refactored at the current w (a Newton step) whenever
     the largest residual falls by less than half; a step that would take a node of hb below
@@ -174,13 +202,12 @@ def _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x
         if worst <= tol:
             return True
         if not worst <= 0.5 * last:  # the first, slow or not finite: factor here
-            _jacobian(hb, K, la, lb, dxf, s, flags, parts, A, J)
-            if not np.isfinite(_lu(J, piv)):
+            if not np.isfinite(_jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv)):
                 return False
         last = worst
         for f in range(nf):
             step[f] = x[f] - target[f]
-        _lu_solve(J, piv, step)
+        _solve(B, M, piv, la, lb, dxf, parts, step, fall)
         fall[:] = 0.0
         for f in range(nf):
             d = 0.5 * step[f] / dxf[f]
@@ -225,11 +252,11 @@ def block_move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_va
         r_B[i] = acc
     hb, eg, fall = np.empty(nn), np.empty(nn), np.empty(nn)
     x_f, x_r = np.empty(nf), np.empty(nf)
-    parts, A, J = np.empty((nf, 7)), np.empty((nf, nn)), np.empty((nf, nf))
-    piv = np.empty(nf, np.int64)
+    parts, B, M = np.empty((nf, 7)), np.empty((nf, nn)), np.empty((nn, nn))
+    piv = np.empty(nn, np.int64)
     w[:] = 0.0
     if not _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x_f,
-                   parts, A, J, piv, fall):
+                   parts, B, M, piv, fall):
         return NONPOSITIVE, -np.inf
     y_B = h_B.copy()
     for f in range(nf):
@@ -238,14 +265,12 @@ def block_move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_va
     for i in range(nn):
         if not y_B[i] > 0.0:
             return NONPOSITIVE, -np.inf
-    _jacobian(hb, K, la, lb, dxf, s, flags, parts, A, J)
-    logdet_f = _lu(J, piv)
+    logdet_f = _jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv)
     back = -w
     if not np.isfinite(logdet_f) or not _residual(y_B, back, r_B, K, la, lb, dxf, s, flags,
                                                   hb, eg, x_r, parts):
         return REJECTED, -np.inf
-    _jacobian(hb, K, la, lb, dxf, s, flags, parts, A, J)
-    logdet_r = _lu(J, piv)
+    logdet_r = _jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv)
     if not np.isfinite(logdet_r):
         return REJECTED, -np.inf
     quad = 0.0
@@ -254,7 +279,7 @@ def block_move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_va
     target_r = x_r.copy()
     back[:] = 0.0
     if not _newton(y_B, r_B, target_r, back, K, la, lb, dxf, s, flags, steps, tol, hb, eg,
-                   x_r, parts, A, J, piv, fall):
+                   x_r, parts, B, M, piv, fall):
         return REJECTED, -np.inf
     size, miss = 0.0, 0.0
     for f in range(nf):

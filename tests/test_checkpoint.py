@@ -100,22 +100,24 @@ METROPOLIS = ["-options_file", ROOT / "options/n8.opts", "-da_grid_x", 41, "-bli
               "-blister_realizations", 1, "-blister_nsave", 5, "-blister_quiet"]
 
 
-def test_block_midpoint_stop_and_restart_is_bitwise(tmp_path):
+@pytest.mark.parametrize("doubling", [[], ["-blister_dt_doubling_times", 1.2e-6]])
+def test_block_midpoint_stop_and_restart_is_bitwise(tmp_path, doubling):
     """The midpoint scheme in blocks, 2D: a run to T and a run stopped at T/2 and restarted
     from its checkpoint are the same bits (the blocks' offsets, uniforms and half-step
-    normals are functions of the step, not of the run's history); a restart with another
-    block size is refused."""
+    normals are functions of the step, not of the run's history), also past a doubling of
+    the step; a restart with another block size, or another doubling time, is refused."""
     args = ["-blister_dim", 2, "-da_grid_x", 13, "-da_grid_y", 13, "-blister_N", 2,
             "-blister_noise_scheme", "midpoint", "-blister_block_size", 4, "-blister_dt", 2e-7,
-            "-blister_t_end", 4e-6, "-blister_realizations", 2, "-blister_nsave", 4,
-            "-blister_save", "linear", "-blister_quiet"]
+            "-blister_noise_dt", 4e-7, "-blister_t_end", 4e-6, "-blister_realizations", 2,
+            "-blister_nsave", 4, "-blister_save", "linear", "-blister_quiet", *doubling]
     ref, out, ck = tmp_path / "ref.h5", tmp_path / "out.h5", tmp_path / "c.ckpt"
     assert run_cli(*args, "-blister_output", ref).returncode == 0
     r = run_cli(*args, "-blister_checkpoint", ck, "-blister_stop_at", 2e-6, "-blister_output", out)
     assert r.returncode == 0 and "stopped at t=" in r.stderr, r.stderr
-    r = run_cli(*args, "-blister_block_size", 3, "-blister_restart", ck,
-                "-blister_output", tmp_path / "other.h5")
-    assert r.returncode == 2 and "block_size" in r.stderr, r.stderr
+    for change, needle in ((["-blister_block_size", 3], "block_size"),
+                           (["-blister_dt_doubling_times", 8e-7], "dt_doubling_times")):
+        r = run_cli(*args, *change, "-blister_restart", ck, "-blister_output", tmp_path / "o.h5")
+        assert r.returncode == 2 and needle in r.stderr, r.stderr
     r = run_cli(*args, "-blister_checkpoint", ck, "-blister_restart", ck, "-blister_output", out)
     assert r.returncode == 0, r.stderr
     with h5py.File(ref, "r") as a, h5py.File(out, "r") as b:

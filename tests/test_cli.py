@@ -31,6 +31,14 @@ SHORT = ["-da_grid_x", 41, "-blister_t_end", 1e-5, "-blister_nsave", 4, "-bliste
     (["-options_file", ROOT / "options/n8.opts", "-blister_batch", "0"],
      "-blister_batch: must be >= 1"),  # and not PETSc's list of the file's unused options
     (["-blister_contour", "1"], "-blister_contour: must be > 1"),
+    (["-blister_N", "1", "-blister_dt", "1e-7", "-blister_dt_doubling_times", "3e-7"],
+     "-blister_dt_doubling_times: 3e-07 is not a multiple of the step it starts"),
+    (["-blister_N", "1", "-blister_dt", "1e-7", "-blister_dt_doubling_times", "4e-7"],
+     "exceeds the Brownian path's interval 1e-07: give -blister_noise_dt of at least 2e-07"),
+    (["-blister_N", "1", "-blister_dt_doubling_times", "2e-6,1e-6"],
+     "-blister_dt_doubling_times: must be positive and increasing"),
+    (["-blister_N", "1", "-blister_noise_scheme", "ts_midpoint", "-blister_dt_doubling_times",
+      "2e-8"], "-blister_dt_doubling_times: only the batched schemes"),
 ])
 def test_bad_input_one_line_no_file(tmp_path, args, needle):
     out = tmp_path / "out.h5"
@@ -72,7 +80,7 @@ def test_help_lists_every_option_with_default():
     r = run_cli("-help")
     assert r.returncode == 0, r.stderr
     for o in OPTIONS:
-        assert f"{o.flag} <{o.default}>" in r.stdout
+        assert f"{o.flag} <{o.default_text}>" in r.stdout
     assert "-ts_type" in r.stdout  # PETSc's own help follows
 
 

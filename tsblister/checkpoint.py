@@ -39,7 +39,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import __version__
-from .options import OPTIONS, InputError
+from .options import BY_NAME, OPTIONS, InputError
 
 FORMAT = "tsblister-checkpoint-2"
 IDENTITY = tuple(o.name for o in OPTIONS if o.role in ("model", "stream", "schedule"))
@@ -151,6 +151,10 @@ def check_identity(f, mine, where):
     stored = f["identity"].attrs
     for key, value in mine.items():
         theirs = stored.get(key)
+        option = BY_NAME.get(key.lower())
+        if theirs is None and option is not None and \
+                np.array_equal(np.asarray(value), np.asarray(option.default)):
+            continue  # an option newer than the checkpoint, at its default
         if theirs is None or not np.array_equal(np.asarray(theirs), np.asarray(value)):
             label = "-da_grid_x/-da_grid_y" if key == "nodes" else f"-blister_{key}"
             raise InputError(f"{where}: {label} is {value} here but {theirs} in the checkpoint")

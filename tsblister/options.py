@@ -26,7 +26,7 @@ ROLES = ("model", "stream", "schedule", "step", "history", "run")
 @dataclass(frozen=True)
 class Option:
     name: str
-    kind: str  # "real", "int", "bool", "string" or "choice"
+    kind: str  # "real", "reals" (comma-separated), "int", "bool", "string" or "choice"
     default: object
     help: str
     choices: tuple = ()
@@ -40,6 +40,12 @@ class Option:
     @property
     def flag(self):
         return f"-{PREFIX}{self.name}"
+
+    @property
+    def default_text(self):
+        """The default as it is given on the command line."""
+        return ",".join(f"{v:g}" for v in self.default) if self.kind == "reals" else \
+            str(self.default)
 
 
 def _positive():
@@ -155,6 +161,13 @@ OPTIONS = (
     Option("t_end", "real", 1e-2, "final time", check=_positive(), role="schedule"),
     Option("dt", "real", 1e-8, "initial time step; with N > 0 the fixed step", check=_positive(),
            role="step"),
+    Option("dt_doubling_times", "reals", (),
+           "noisy batched schemes: the fixed step doubles at each of these times, so a run "
+           "can start with the step the steep initial blister needs and grow it as the "
+           "blister flattens (each time a multiple of the doubled step; every step a level "
+           "of -blister_noise_dt's Brownian path; ignored at N = 0, whose steps adapt)",
+           check=(lambda v: all(t > 0 for t in v) and all(a < b for a, b in zip(v, v[1:])),
+                  "must be positive and increasing"), role="step"),
     # output
     Option("output", "string", "", "HDF5 output file (empty: no file)", role="run"),
     Option("save", "choice", "log", "spacing of the save times", choices=("log", "linear"),
@@ -219,6 +232,12 @@ def _parse(opt, text):
         if text not in opt.choices:
             raise InputError(f"{opt.flag}: expected one of {', '.join(opt.choices)}, got '{text}'")
         return text
+    if opt.kind == "reals":
+        try:
+            return tuple(float(part) for part in text.split(",") if part.strip())
+        except ValueError:
+            raise InputError(f"{opt.flag}: expected numbers separated by commas, got '{text}'") \
+                from None
     try:
         return int(text) if opt.kind == "int" else float(text)
     except ValueError:
@@ -259,7 +278,31 @@ def read_options(database):
     if values["block_size"] and values["noise_scheme"] != "midpoint":
         raise InputError(f"-{PREFIX}block_size: only -{PREFIX}noise_scheme midpoint moves "
                          f"blocks (got {values['noise_scheme']})")
+    if values["N"] > 0:
+        check_doubling_times(values)
     return values
+
+
+def check_doubling_times(values):
+    """Every step of the schedule starts on a multiple of itself, so that it is a node of the
+    Brownian tree, and is -blister_noise_dt over a power of 2."""
+    times, dt = values["dt_doubling_times"], values["dt"]
+    if not times:
+        return
+    flag = f"-{PREFIX}dt_doubling_times"
+    if values["noise_scheme"] not in ("midpoint", "metropolis"):
+        raise InputError(f"{flag}: only the batched schemes (midpoint, metropolis) change their "
+                         f"step (got -{PREFIX}noise_scheme {values['noise_scheme']})")
+    for k, t in enumerate(times, start=1):
+        step = dt * 2 ** k
+        if abs(t / step - round(t / step)) > 1e-9 * t / step:
+            raise InputError(f"{flag}: {t:g} is not a multiple of the step it starts "
+                             f"({step:g} = -{PREFIX}dt times 2^{k})")
+    largest = dt * 2 ** len(times)
+    base = values["noise_dt"] or dt
+    if base < largest * (1 - 1e-9):
+        raise InputError(f"{flag}: the largest step {largest:g} exceeds the Brownian path's "
+                         f"interval {base:g}: give -{PREFIX}noise_dt of at least {largest:g}")
 
 
 def read_petsc_options(database):
@@ -304,7 +347,7 @@ def help_text():
         kind = "|".join(o.choices) if o.kind == "choice" else o.kind
         fixed = {"step": " [fixed on a noisy restart]", "history": " [fixed on a deterministic "
                  "restart]", "run": ""}.get(o.role, " [fixed on restart]")
-        lines.append(f"  {o.flag} <{o.default}> ({kind}): {o.help}{fixed}")
+        lines.append(f"  {o.flag} <{o.default_text}> ({kind}): {o.help}{fixed}")
     lines.append("exit status: 0 finished (or stopped at -blister_stop_at), 2 bad input, "
                  "3 stopped by a signal (resumable: restart from the checkpoint), 4 the run "
                  "cannot go on")

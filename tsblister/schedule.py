@@ -1,8 +1,10 @@
-"""When things happen in a run: the save times, the checkpoints, the stops and the signals.
+"""When things happen in a run: the noisy runs' steps, the save times, the checkpoints, the
+stops and the signals.
 
-The driver (run.py) asks these after every step; none of them changes the steps.
+The driver (run.py) asks these after every step; none but StepSchedule changes the steps.
 """
 
+import bisect
 import signal
 import time
 
@@ -25,9 +27,30 @@ def signalled():
     return _SIGNAL["number"]
 
 
+class StepSchedule:
+    """The fixed steps of a noisy run: -blister_dt, doubled at each of
+    -blister_dt_doubling_times (options.check_doubling_times). Time is counted in units of
+    -blister_dt, an integer, so that every step's place in the Brownian tree is exact:
+    piece k (from the k-th doubling time on) steps 2^k units."""
+
+    def __init__(self, params):
+        self.dt = params["dt"]
+        self.starts = [0] + [int(round(t / self.dt)) for t in params["dt_doubling_times"]]
+
+    def piece(self, units):
+        """The piece that the step starting at `units` belongs to."""
+        return bisect.bisect_right(self.starts, units) - 1
+
+    def round_up(self, t):
+        """The first step end at or after t."""
+        units = t / self.dt
+        step = 2 ** max(bisect.bisect_left(self.starts, units - 1e-9) - 1, 0)
+        return np.ceil(units / step - 1e-9) * step * self.dt
+
+
 def save_times(params):
     """The save times: log- or evenly spaced up to t_end (t = 0 is recorded as well); with
-    noise, rounded up to whole intervals of dt, as t_end is."""
+    noise, rounded up to step ends, as t_end is."""
     t_end, n = params["t_end"], params["nsave"]
     if params["save"] == "linear":
         times = np.linspace(t_end / n, t_end, n)
@@ -35,8 +58,8 @@ def save_times(params):
         first = min(params["t_save_first"], t_end)
         times = np.geomspace(first, t_end, n) if n > 1 else np.array([t_end])
     if params["N"] > 0:
-        dt = params["dt"]
-        times = np.unique(np.ceil(times / dt - 1e-9) * dt)
+        steps = StepSchedule(params)
+        times = np.unique([steps.round_up(t) for t in times])
     return times
 
 

@@ -12,7 +12,7 @@ from ..grid import Grid
 from ..lattice import Lattice
 from ..model import Blister
 from ..noise import noise_level
-from ..schedule import save_times
+from ..schedule import StepSchedule, save_times
 from .blocks import BlockMidpoint
 from .metropolis import Metropolis
 from .midpoint import Midpoint
@@ -20,7 +20,8 @@ from .midpoint import Midpoint
 
 class BatchedStepper:
     """The members of this rank, in rounds of at most -blister_batch, on the noise
-    intervals of -blister_dt (bridge level `level` when -blister_noise_dt is coarser)."""
+    intervals of -blister_dt (bridge level `level` when -blister_noise_dt is coarser), or
+    of the steps of -blister_dt_doubling_times (schedule.StepSchedule)."""
 
     shared = False
     keeps_history = False
@@ -35,9 +36,17 @@ class BatchedStepper:
         self.level = noise_level(params)
         kind = Metropolis if self.kind == "metropolis" else \
             BlockMidpoint if params["block_size"] else Midpoint
-        self.scheme = kind(lat, params, h0[~lat.free], params["dt"])
-        self.n_end = int(np.round(save_times(params)[-1] / params["dt"]))
+        self.schedule = StepSchedule(params)
+        self.schemes = [kind(lat, params, h0[~lat.free], params["dt"])]
+        for k in range(1, len(self.schedule.starts)):
+            self.schemes.append(self.schemes[0].with_dt(params["dt"] * 2 ** k))
+        self.units_end = int(np.round(save_times(params)[-1] / params["dt"]))
         self.members = np.zeros(0, dtype=int)
+
+    @property
+    def scheme(self):
+        """The scheme of the first step."""
+        return self.schemes[0]
 
     def rounds(self):
         p = self.params
@@ -50,29 +59,38 @@ class BatchedStepper:
         self.members = np.asarray(members)
         if state is None:
             self.h = np.tile(self.h_start[self.lattice.free], (len(self.members), 1))
-            self.n = 0
+            self.n = self.units = 0
             self.counts = np.zeros((3, len(self.members)), dtype=np.int64)
         else:
             self.h, self.counts = state["arrays"]["h"], state["arrays"]["counts"]
             self.n = int(state["attrs"]["step"])
+            self.units = int(np.round(float(state["attrs"]["t"]) / self.params["dt"]))
             if len(self.counts) == 2:  # written before the moves were counted: one a step
                 self.counts = np.vstack([np.full(len(self.members), self.n), self.counts])
 
     def advance(self, after_step):
-        scheme, level = self.scheme, self.level
+        """Step to t_end. A step of piece k is sub-interval units >> k of level
+        `level` - k of its noise interval (2^level units)."""
+        level = self.level
         mask = (1 << level) - 1
-        lin = scheme.linearization(self.h)
-        while self.n < self.n_end:
-            n = self.n
-            xi, zeta, u = scheme.inputs(self.members, n >> level, level, n & mask)
-            self.h, lin, tally = scheme.step(self.h, lin, xi, zeta, u)
+        piece, lin = None, None
+        while self.units < self.units_end:
+            u = self.units
+            k = self.schedule.piece(u)
+            scheme = self.schemes[k]
+            if k != piece:  # the step changed: linearize at the new one
+                piece, lin = k, scheme.linearization(self.h)
+            xi, zeta, uniform = scheme.inputs(self.members, u >> level, level - k,
+                                              (u & mask) >> k)
+            self.h, lin, tally = scheme.step(self.h, lin, xi, zeta, uniform)
             self.counts += tally
-            self.n = n + 1
+            self.n += 1
+            self.units = u + (1 << k)
             after_step()
 
     @property
     def time(self):
-        return self.n * self.params["dt"]
+        return self.units * self.params["dt"]
 
     @property
     def step(self):
@@ -80,7 +98,7 @@ class BatchedStepper:
 
     @property
     def finished(self):
-        return self.n >= self.n_end
+        return self.units >= self.units_end
 
     def at_boundary(self):
         return True  # the schemes keep no state but h
@@ -110,6 +128,9 @@ class BatchedStepper:
         return f" accepted={1 - self.counts[1].sum() / moves:.3f}"
 
     def describe(self):
-        blocks = f" blocks of {self.params['block_size']}" if self.params["block_size"] else ""
-        return (f"scheme={self.kind}{blocks} dt={self.params['dt']:g} (level {self.level}) "
-                f"batch={self.params['batch']}")
+        p = self.params
+        blocks = f" blocks of {p['block_size']}" if p["block_size"] else ""
+        doubling = "".join(f", {p['dt'] * 2 ** (k + 1):g} from t={t:g}"
+                           for k, t in enumerate(p["dt_doubling_times"]))
+        return (f"scheme={self.kind}{blocks} dt={p['dt']:g} (level {self.level}){doubling} "
+                f"batch={p['batch']}")

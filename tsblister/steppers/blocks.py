@@ -32,6 +32,8 @@ face-space LU), and Newton iterates on one factorization until it slows (chord i
 fewer factorizations than plain Newton, 1.2 times faster at 41^2).
 """
 
+import copy
+
 import numpy as np
 from numba import njit
 
@@ -439,13 +441,24 @@ class BlockMidpoint(Metropolis):
     def __init__(self, lattice, params, h_fixed, dt):
         super().__init__(lattice, params, h_fixed, dt)
         self.blocks = Blocks(lattice, params["block_size"], self.bvec)
-        s = np.array([lattice.dV, dt, self.kT, params["vdw"], params["spring"],
-                      params["spring_length"]])
-        self.scalars = (s, s.copy())
-        self.scalars[1][1] = 0.5 * dt
+        self.scalars = self._scalars(dt)
         self.flags = np.array([bool(params["ito_correction"]), params["mobility"] == "entropy"])
         self.sweeps = tuple(np.array(v, dtype=np.int64) for v in zip(*self.blocks.sweeps()))
         self.words = np.zeros(0, np.int64)
+
+    def _scalars(self, dt):
+        """member_step's scalars over the whole step and over its halves."""
+        p = self.params
+        s = np.array([self.lat.dV, dt, self.kT, p["vdw"], p["spring"], p["spring_length"]])
+        half = s.copy()
+        half[1] = 0.5 * dt
+        return s, half
+
+    def with_dt(self, dt):
+        """The same scheme with step dt, sharing the blocks (their partitions are built once)."""
+        other = copy.copy(self)
+        other.dt, other.scalars, other._path = dt, self._scalars(dt), {}
+        return other
 
     def _factorizations(self):
         """None: each block factors its own dense Jacobian."""

@@ -75,6 +75,7 @@ class Metropolis:
 
     def __init__(self, lattice, params, h_fixed, dt):
         self.lat = lat = lattice
+        self.params, self.h_fixed = params, h_fixed
         self.dt = dt
         self.kT = 0.5 * params["N"] ** 2
         self.ito = params["ito_correction"]
@@ -90,6 +91,10 @@ class Metropolis:
         self.YT = self.Y.T.tocsr()
         self._factorizations()
         self._path = {}  # the Brownian bridge's shared ancestors (noise.face_normals)
+
+    def with_dt(self, dt):
+        """The same scheme with step dt (a piece of -blister_dt_doubling_times)."""
+        return type(self)(self.lat, self.params, self.h_fixed, dt)
 
     def _factorizations(self):
         """The Cholesky structures of the frozen-mobility proposal."""

@@ -125,6 +125,28 @@ def test_block_midpoint_stop_and_restart_is_bitwise(tmp_path, doubling):
             np.testing.assert_array_equal(b[key][()], a[key][()], err_msg=key)
 
 
+def test_a_checkpoint_older_than_an_option_reads_it_as_its_default(tmp_path):
+    """A checkpoint without -blister_dt_doubling_times in its identity (written before the
+    option existed: here its attribute is deleted and the file resealed) restarts a run
+    that leaves the option at its default, bitwise, and refuses one that sets it."""
+    from tsblister.checkpoint import seal_and_replace
+    args = METROPOLIS  # n8.opts: the batched midpoint scheme, dt 2.5e-7 on the path of 1e-6
+    ref, out, ck = tmp_path / "ref.h5", tmp_path / "out.h5", tmp_path / "c.ckpt"
+    assert run_cli(*args, "-blister_output", ref).returncode == 0
+    r = run_cli(*args, "-blister_checkpoint", ck, "-blister_stop_at", 1e-5, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(ck, "r+") as f:
+        del f["identity"].attrs["dt_doubling_times"]
+    old = tmp_path / "old.ckpt"
+    seal_and_replace(ck, old)
+    r = run_cli(*args, "-blister_dt_doubling_times", 1.2e-5, "-blister_restart", old,
+                "-blister_output", tmp_path / "o.h5")
+    assert r.returncode == 2 and "dt_doubling_times" in r.stderr, r.stderr
+    r = run_cli(*args, "-blister_restart", old, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    assert_same(fields(out), fields(ref))
+
+
 @pytest.mark.parametrize("model", ["deterministic", "noisy", "midpoint", "metropolis",
                                    "blocks"])
 def test_wall_clock_checkpoints_do_not_change_the_run(tmp_path, reference, model):

@@ -9,6 +9,8 @@ import difflib
 import os
 from dataclasses import dataclass, field
 
+from .steppers import BATCHED
+
 PREFIX = "blister_"
 
 
@@ -290,9 +292,9 @@ def check_doubling_times(values):
     if not times:
         return
     flag = f"-{PREFIX}dt_doubling_times"
-    if values["noise_scheme"] not in ("midpoint", "metropolis"):
-        raise InputError(f"{flag}: only the batched schemes (midpoint, metropolis) change their "
-                         f"step (got -{PREFIX}noise_scheme {values['noise_scheme']})")
+    if values["noise_scheme"] not in BATCHED:
+        raise InputError(f"{flag}: only the batched schemes ({', '.join(BATCHED)}) change "
+                         f"their step (got -{PREFIX}noise_scheme {values['noise_scheme']})")
     for k, t in enumerate(times, start=1):
         step = dt * 2 ** k
         if abs(t / step - round(t / step)) > 1e-9 * t / step:

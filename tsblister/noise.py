@@ -116,18 +116,30 @@ def face_normals(seed, realizations, interval, level, position, lower, component
     realization, time) at any level, and a step of dt is the sum of its two dt/2 halves.
     A face takes normal `component` (0: x, 1: y) of the counter of its lower node.
     `path`, a dict kept by the caller, holds the last increment of every level, which the
-    following sub-intervals share (2 draws a step on average instead of level + 1).
+    following sub-intervals share (2 draws a step on average instead of level + 1), and the
+    last draw of every level, which two sibling sub-intervals share. Each node's pair of
+    normals is drawn once for its two faces.
     """
     members = np.asarray(realizations)[:, None]
     path = {} if path is None else path
     who = (seed, members.tobytes(), lower.tobytes(), interval)
+    if path.get("faces", (None,))[0] != who[2]:
+        path["faces"] = (who[2],) + np.unique(lower, return_inverse=True)
+    nodes, face_node = path["faces"][1:]
 
     def draw(lev, pos):
-        key = stream_key(interval, lev, pos)
-        if not component.any():
-            return standard_normals(seed, members, key, lower[None, :], pair=False)
-        z = standard_normals(seed, members, key, lower[None, :])
-        return np.where(component[None, :] == 0, z[0], z[1])
+        key = who + (pos,)
+        if path.get(("draw", lev), (None,))[0] != key:
+            stream = stream_key(interval, lev, pos)
+            if not component.any():
+                z = standard_normals(seed, members, stream, nodes[None, :], pair=False)
+                value = z[:, face_node]
+            else:
+                z = standard_normals(seed, members, stream, nodes[None, :])
+                value = np.where(component[None, :] == 0, z[0][:, face_node],
+                                 z[1][:, face_node])
+            path[("draw", lev)] = (key, value)
+        return path[("draw", lev)][1]
 
     def increment(lev, pos):  # over sub-interval pos of level lev, in units of sqrt(1)
         key = who + (pos,)

@@ -28,8 +28,9 @@ the rest of the film adds), ito_f = dt kT/(2 dx_f dV) (half the Ito drift: the S
 form), as steppers.midpoint in 1D. Its Jacobian diag(u) (I + B G_B^T / 2) is dense (a block
 has a few dozen faces); it is factored in node space, I + G_B^T B / 2 by a compiled LU (24
 nodes against 32 faces for a 2D block of 4: a short 41^2 run takes 0.84 of the time of the
-face-space LU), and Newton iterates on one factorization until it slows (chord iterations:
-fewer factorizations than plain Newton, 1.2 times faster at 41^2).
+face-space LU), and Newton iterates on the factors of its first and third iterates (chord
+iterations, refactored where they slow: 6 factorizations a move where plain Newton takes
+10). The kernels are compiled with LLVM's reassociation (FAST).
 """
 
 import copy
@@ -43,9 +44,12 @@ from .metropolis import Metropolis
 from .midpoint import fraction_to_boundary
 
 ACCEPTED, REJECTED, NONPOSITIVE = 0, 1, 2
+# LLVM may reassociate and contract (vectorized sums); no nnan or ninf: the tests of
+# positivity and finiteness stay
+FAST = {"reassoc", "contract", "nsz", "arcp"}
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def _residual(h_B, w, r_B, K, la, lb, dxf, s, flags, hb, eg, x, parts):
     """xi(w) of a block into x; False where hb <= 0. parts[f] keeps (u, D, g, r, m_a, m_b,
     ito) of face f for the Jacobian."""
@@ -80,7 +84,7 @@ def _residual(h_B, w, r_B, K, la, lb, dxf, s, flags, hb, eg, x, parts):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def _jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv):
     """Factors of d xi/dw = U (I + B G_B^T / 2) of a block, U = diag(u), B = U^-1 d xi/d hb,
     in node space: M = I + G_B^T B / 2 (nodes x nodes, fewer than the faces in 2D) by LU
@@ -118,7 +122,7 @@ def _jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv):
     return logdet + _lu(M, piv)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def _solve(B, M, piv, la, lb, dxf, parts, r, z):
     """r <- (d xi/dw)^-1 r from _jacobian's factors (Woodbury:
     (I + B C)^-1 = I - B (I + C B)^-1 C, C = G_B^T / 2); z: node-space work."""
@@ -137,7 +141,7 @@ def _solve(B, M, piv, la, lb, dxf, parts, r, z):
         r[f] -= acc
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def _lu(J, piv):
     """LU of J in place, partial pivoting (whole rows swapped): log |det J|, -inf if
     singular."""
@@ -165,7 +169,7 @@ def _lu(J, piv):
     return logdet
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def _lu_solve(LU, piv, b):
     """b <- J^-1 b from _lu's factors."""
     n = LU.shape[0]
@@ -183,19 +187,21 @@ def _lu_solve(LU, piv, b):
         b[k] = t / LU[k, k]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x, parts,
             B, M, piv, fall):
     """The move w with xi(w) = target from w (in place), solved or not: chord iterations on
-    the Jacobian of the first iterate, refactored at the current w (a Newton step) whenever
-    the largest residual falls by less than half; a step that would take a node of hb below
+    the Jacobian of the first iterate, refactored at the third (two chord steps land near
+    the root, whose Jacobian then serves the rest: 6 residuals a solve at 81^2, against
+    9.5 on the first's factors alone) and wherever the largest residual falls by less than
+    half; a step that would take a node of hb below
     a tenth of its value is shortened to stop there. One deterministic function of
     (h_B, target, the start), as the exactness check needs. x, parts and hb are left at
     the final w."""
     nn, nf = h_B.size, w.size
     step = np.empty(nf)
     last = -1.0  # no factors yet
-    for _ in range(steps):
+    for it in range(steps):
         if not _residual(h_B, w, r_B, K, la, lb, dxf, s, flags, hb, eg, x, parts):
             return False
         worst = 0.0
@@ -203,7 +209,7 @@ def _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x
             worst = max(worst, abs(x[f] - target[f]))
         if worst <= tol:
             return True
-        if not worst <= 0.5 * last:  # the first, slow or not finite: factor here
+        if it == 0 or it == 2 or not worst <= 0.5 * last:  # or slow, or not finite
             if not np.isfinite(_jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv)):
                 return False
         last = worst
@@ -223,13 +229,13 @@ def _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def _adhesion_energy(h, s):
     vdw, spring, length = s[3], s[4], s[5]
     return -vdw / (6.0 * h * h) + 0.5 * spring * (h - length) ** 2
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def block_move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_val, Q_ptr,
                Q_idx, Q_val, bvec, c, L_rows, s, flags, steps, tol, return_tol, w):
     """One Metropolis move of a block of a member's film h (free nodes; in place if
@@ -309,7 +315,7 @@ def block_move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_va
     return ACCEPTED, log_alpha
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def member_step(h, noise, log_u, sweep_colour, sweep_noise, colour_ptr, face_ptr, faces, la,
                 lb, dxf, node_ptr, nodes, K_ptr, K, row_ptr, rows, LR_ptr, L_rows, L_ptr,
                 L_idx, L_val, Q_ptr, Q_idx, Q_val, bvec, c, s_whole, s_half, flags, steps,

@@ -193,9 +193,9 @@ def _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x
     """The move w with xi(w) = target from w (in place), solved or not: chord iterations on
     the Jacobian of the first iterate, refactored at the third (two chord steps land near
     the root, whose Jacobian then serves the rest: 6 residuals a solve at 81^2, against
-    9.5 on the first's factors alone) and wherever the largest residual falls by less than
-    half; a step that would take a node of hb below
-    a tenth of its value is shortened to stop there. One deterministic function of
+    9.5 on the first's factors alone) and wherever the largest residual falls by less
+    than half; a step that would take a node of hb below a tenth of its value is
+    shortened to stop there. One deterministic function of
     (h_B, target, the start), as the exactness check needs. x, parts and hb are left at
     the final w."""
     nn, nf = h_B.size, w.size
@@ -209,7 +209,7 @@ def _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x
             worst = max(worst, abs(x[f] - target[f]))
         if worst <= tol:
             return True
-        if it == 0 or it == 2 or not worst <= 0.5 * last:  # or slow, or not finite
+        if it == 2 or not worst <= 0.5 * last:  # the first, the third, slow or not finite
             if not np.isfinite(_jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv)):
                 return False
         last = worst

@@ -92,8 +92,8 @@ def test_output_file_layout(tmp_path):
         d = f["diagnostics"]
         nt = d["t"].shape[0]
         assert nt == 5  # t = 0 and 4 save times
-        for name in ("mass", "H", "R", "X", "R_domain", "front", "wall_gap", "film_rms",
-                     "pieces"):
+        for name in ("mass", "H", "R", "X", "R_domain", "R_excess", "front", "wall_gap",
+                     "film_rms", "pieces"):
             assert d[name].shape == (nt,)
         np.testing.assert_allclose(d["t"][-1], 1e-5)
         assert f["snapshots/h"].shape == (nt, 41)

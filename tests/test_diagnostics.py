@@ -134,6 +134,34 @@ def test_periodic_bump_across_the_wrap():
     assert np.isinf(out["wall_gap"]).all()
 
 
+def test_excess_moment_sees_the_whole_cap_and_the_film_with_its_sign():
+    x, diag = grid1d()
+    w = np.full(x.size, x[1] - x[0])
+    w[[0, -1]] *= 0.5
+    h = cap(x, 0.1, 0.8, 0.4)
+    # the whole cap, its rim below the contour included: X = 0.1, R^2 = width^2 / 5
+    assert diag(h[None])["R_excess"][0] == pytest.approx(0.4 / np.sqrt(5), rel=1e-4)
+    # a film perturbation with no volume and no first moment (two nodes raised, two nearer
+    # ones lowered, symmetric about x = 0) moves R_excess^2 by its second moment / V
+    i = [40, 360, 80, 320]
+    p = np.zeros(x.size)
+    p[i] = [0.005, 0.005, -0.005, -0.005]
+    volume = np.sum(w * (h - EPS))
+    centre = np.sum(w * x * (h - EPS)) / volume
+    shift = np.sum(w * (x - centre) ** 2 * p) / volume
+    both = diag(np.stack([h, h + p]))
+    assert both["R_excess"][1] ** 2 - both["R_excess"][0] ** 2 == pytest.approx(shift,
+                                                                              rel=1e-9)
+    assert shift > 0  # the raised nodes lie farther out
+    np.testing.assert_array_equal(both["R"][1], both["R"][0])  # no node crossed c eps
+    # periodic: the same cap across the wrap
+    xp, periodic = grid1d(n=200, periodic=True)
+    centred = cap(xp, 0.0, 0.7, 0.3)
+    out = periodic(np.stack([centred, np.roll(centred, 100)]))
+    np.testing.assert_allclose(out["R_excess"][1], out["R_excess"][0], rtol=1e-12)
+    assert out["R_excess"][0] == pytest.approx(0.3 / np.sqrt(5), rel=1e-3)
+
+
 def grid2d(n=201, L=1.0):
     dx = 2 * L / (n - 1)
     x = -L + dx * np.arange(n)
@@ -152,6 +180,7 @@ def test_disc_2d_against_polar_quadrature():
     R = np.sqrt(np.trapezoid(r ** 3 * b, r) / np.trapezoid(r * b, r))
     assert out["front"][0] == pytest.approx(edge, rel=0.01)  # the area of its nodes
     assert out["R"][0] == pytest.approx(R, rel=0.005)
+    assert out["R_excess"][0] == pytest.approx(w / np.sqrt(3), rel=1e-3)  # the whole cap
     np.testing.assert_allclose(out["X"][0], [x0, y0], atol=1e-6)
     assert out["wall_gap"][0] == pytest.approx(1.0 - (x0 + edge), abs=2 * (x[1] - x[0]))
 

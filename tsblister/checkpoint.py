@@ -72,9 +72,17 @@ def read_runs(group):
                    {"t": list(group[name]["snapshot_t"][()]),
                     "h": list(group[name]["snapshot_h"][()])})
             for name in sorted(group)]
-    for run in runs:  # written before the moves were counted
-        run.rows.setdefault("moves", [np.nan] * len(run.rows["t"]))
+    for run in runs:
+        _pad(run.rows)
     return runs
+
+
+def _pad(rows):
+    """NaN rows for what a checkpoint written before it was recorded lacks (the moves,
+    R_excess)."""
+    for key in ("moves", "R_excess"):
+        rows.setdefault(key, [np.full(np.shape(t), np.nan) for t in rows["t"]])
+    return rows
 
 
 USERBLOCK = 512  # the file's first bytes, before the HDF5 data: the seal
@@ -265,7 +273,8 @@ def _read(path, stepper, params):
                 times, kept = list(g["snapshot_t"][()]), g["snapshot_h"][()]
                 parts.append({"attrs": dict(g.attrs), "realizations": members,
                               "arrays": _read_dict(g["state"]),
-                              "rows": {key: list(g["rows"][key][()]) for key in g["rows"]},
+                              "rows": _pad({key: list(g["rows"][key][()])
+                                             for key in g["rows"]}),
                               "snapshots": [{"t": list(times), "h": list(kept[i])}
                                             for i in range(len(members))]})
             if len(parts) != (1 if stepper.shared else ranks):

@@ -21,6 +21,11 @@ Per member, with b = (h - eps)_+ and trapezoidal weights w:
 - X, R: centre and second-moment radius of b over the region, in coordinates relative to
   the maximum (minimum image when periodic), R^2 = int |x - X|^2 b / int b;
 - R_domain: the same moment over the whole domain (the quantity R was before);
+- R_excess: the second-moment radius of the signed excess h - eps over the whole domain,
+  about its centre (minimum image relative to the maximum when periodic). Free of any
+  contour, and linear in h but for the centre: the film's fluctuations enter with their
+  sign, so they average out of an ensemble and fluid that drains into the film still
+  counts. Its denominator is the conserved excess volume;
 - front: 1D, half the distance between the region's outer c eps crossings (linearly
   interpolated between nodes); 2D, the radius sqrt(area/pi) of the disc of the region's
   area (its nodes' weights);
@@ -37,7 +42,8 @@ import sys
 import numpy as np
 from scipy import ndimage
 
-NAMES = ("mass", "H", "R", "X", "R_domain", "front", "wall_gap", "film_rms", "pieces")
+NAMES = ("mass", "H", "R", "X", "R_domain", "R_excess", "front", "wall_gap", "film_rms",
+         "pieces")
 
 
 class Diagnostics:
@@ -141,28 +147,12 @@ class Diagnostics:
             r2 = sum(np.sum(b * x * x, axis=space) / vol - (np.sum(b * x, axis=space) / vol) ** 2
                      for x in self.mesh)
         out["R_domain"] = np.sqrt(np.maximum(r2, 0.0))
-        # the region, in coordinates relative to the maximum
+        # the region, and the signed excess, in coordinates relative to the maximum
         peak = np.unravel_index(top, h.shape[1:])
-        br = np.where(mask, b, 0.0)
-        vol = br.sum(axis=space)
-        centre, r2 = [], 0.0
-        for k, coord in enumerate(self.axes):
-            x0 = coord[peak[k]].reshape((-1,) + (1,) * d)
-            shape = [1] * (d + 1)
-            shape[k + 1] = -1
-            rel = coord.reshape(shape) - x0
-            if self.periodic:
-                rel = (rel + self.L) % (2 * self.L) - self.L
-            with np.errstate(invalid="ignore", divide="ignore"):
-                mean = np.sum(br * rel, axis=space) / vol
-                r2 = r2 + np.sum(br * rel * rel, axis=space) / vol - mean ** 2
-            c = x0.ravel() + mean
-            if self.periodic:
-                c = (c + self.L) % (2 * self.L) - self.L
-            centre.append(c)
+        centre, r2 = self._moment(np.where(mask, b, 0.0), peak)
         out["R"] = np.sqrt(np.maximum(r2, 0.0))
-        centre = centre[::-1]  # (x, y)
         out["X"] = centre[0] if d == 1 else np.stack(centre, axis=1)
+        out["R_excess"] = np.sqrt(np.maximum(self._moment((h - eps) * w, peak)[1], 0.0))
         out["front"] = self._front(h, mask)
         gap = np.where(mask, self.to_wall, np.inf).min(axis=space)
         out["wall_gap"] = np.where(mask.any(axis=space), gap, np.nan)
@@ -172,6 +162,29 @@ class Diagnostics:
             out["film_rms"] = np.sqrt(np.sum(wo * (h - eps) ** 2, axis=space) /
                                       wo.sum(axis=space))
         return out
+
+    def _moment(self, b, peak):
+        """Centre (x[, y]) and squared second-moment radius of the weights b of each member,
+        in coordinates relative to the node `peak` (minimum image when periodic)."""
+        d = self.dim
+        space = tuple(range(1, d + 1))
+        vol = b.sum(axis=space)
+        centre, r2 = [], 0.0
+        for k, coord in enumerate(self.axes):
+            x0 = coord[peak[k]].reshape((-1,) + (1,) * d)
+            shape = [1] * (d + 1)
+            shape[k + 1] = -1
+            rel = coord.reshape(shape) - x0
+            if self.periodic:
+                rel = (rel + self.L) % (2 * self.L) - self.L
+            with np.errstate(invalid="ignore", divide="ignore"):
+                mean = np.sum(b * rel, axis=space) / vol
+                r2 = r2 + np.sum(b * rel * rel, axis=space) / vol - mean ** 2
+            c = x0.ravel() + mean
+            if self.periodic:
+                c = (c + self.L) % (2 * self.L) - self.L
+            centre.append(c)
+        return centre[::-1], r2  # (x, y)
 
     def _front(self, h, mask):
         """1D: half the distance between the outer threshold crossings; 2D: sqrt(area/pi)."""

@@ -1,7 +1,8 @@
 """The HDF5 output file: self-describing, written by rank 0, flushed at every save.
 
 Layout
-  /diagnostics/{t, mass, H, R, X, R_domain, front, wall_gap, film_rms, pieces}
+  /diagnostics/{t, mass, H, R, X, R_domain, R_excess, front, wall_gap, film_rms,
+                 pieces}
                                     one row per save time (X: [nt] in 1D, [nt, 2] in 2D;
                                     diagnostics.py); for an ensemble, the means over the
                                     realizations done
@@ -38,6 +39,8 @@ DESCRIPTIONS = {
     "X": "centre of mass of (h - eps)_+ over the blister region (x[, y])",
     "R_domain": "second-moment radius of (h - eps)_+ over the whole domain (film and box "
                 "included)",
+    "R_excess": "second-moment radius of the signed excess h - eps over the whole domain "
+                "(no contour; the film's fluctuations with their sign)",
     "front": "1D: half the distance between the blister region's outer contour crossings; "
              "2D: radius of the disc of the region's area",
     "wall_gap": "smallest distance from the blister region to the boundary (inf: periodic)",

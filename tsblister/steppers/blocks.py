@@ -92,12 +92,15 @@ def _jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv):
     dV, dt, vdw, spring = s[0], s[1], s[3], s[4]
     nn, nf = hb.size, la.size
     B[:, :] = 0.0
-    logdet = 0.0
+    logdet, prod = 0.0, 1.0  # log prod u, the product's log taken as in _lu
     for f in range(nf):
         a, b = la[f], lb[f]
         u, D, g, r, m_a, m_b, ito = (parts[f, 0], parts[f, 1], parts[f, 2], parts[f, 3],
                                      parts[f, 4], parts[f, 5], parts[f, 6])
-        logdet += np.log(u)
+        prod *= u
+        if not 1e-100 < prod < 1e100:
+            logdet += np.log(prod)
+            prod = 1.0
         c = (dt * g - 0.5 * r / D) / dV
         B[f, a] += c * m_a
         B[f, b] += c * m_b
@@ -119,7 +122,7 @@ def _jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv):
         for j in range(nn):
             M[b, j] += q * B[f, j]
             M[a, j] -= q * B[f, j]
-    return logdet + _lu(M, piv)
+    return logdet + np.log(prod) + _lu(M, piv)
 
 
 @njit(cache=True, fastmath=FAST)
@@ -144,9 +147,12 @@ def _solve(B, M, piv, la, lb, dxf, parts, r, z):
 @njit(cache=True, fastmath=FAST)
 def _lu(J, piv):
     """LU of J in place, partial pivoting (whole rows swapped): log |det J|, -inf if
-    singular."""
+    singular. The rows below the pivot are updated in pairs (the pivot row read once for
+    two), those with a zero multiplier skipped, and the pivots multiplied, their log taken
+    only where the product leaves [1e-100, 1e100]: at 24 x 24, 0.88 of the time of a row
+    at a time and a log a pivot."""
     n = J.shape[0]
-    logdet = 0.0
+    logdet, prod = 0.0, 1.0
     for k in range(n):
         p, big = k, abs(J[k, k])
         for i in range(k + 1, n):
@@ -158,48 +164,63 @@ def _lu(J, piv):
         if p != k:
             for j in range(n):
                 J[k, j], J[p, j] = J[p, j], J[k, j]
-        logdet += np.log(big)
+        prod *= big
+        if not 1e-100 < prod < 1e100:
+            logdet += np.log(prod)
+            prod = 1.0
         inverse = 1.0 / J[k, k]
+        top, held = J[k], -1
         for i in range(k + 1, n):
-            l = J[i, k] * inverse
-            J[i, k] = l
-            if l != 0.0:
-                for j in range(k + 1, n):
-                    J[i, j] -= l * J[k, j]
-    return logdet
+            if J[i, k] == 0.0:
+                continue
+            J[i, k] *= inverse
+            if held < 0:
+                held = i
+                continue
+            l0, l1, r0, r1 = J[held, k], J[i, k], J[held], J[i]
+            for j in range(k + 1, n):
+                r0[j] -= l0 * top[j]
+                r1[j] -= l1 * top[j]
+            held = -1
+        if held >= 0:
+            l0, r0 = J[held, k], J[held]
+            for j in range(k + 1, n):
+                r0[j] -= l0 * top[j]
+    return logdet + np.log(prod)
 
 
 @njit(cache=True, fastmath=FAST)
 def _lu_solve(LU, piv, b):
-    """b <- J^-1 b from _lu's factors."""
+    """b <- J^-1 b from _lu's factors, both substitutions along the rows (contiguous)."""
     n = LU.shape[0]
     for k in range(n):
         p = piv[k]
         if p != k:
             b[k], b[p] = b[p], b[k]
-    for k in range(n):
-        for i in range(k + 1, n):
-            b[i] -= LU[i, k] * b[k]
+    for i in range(1, n):
+        t, row = b[i], LU[i]
+        for k in range(i):
+            t -= row[k] * b[k]
+        b[i] = t
     for k in range(n - 1, -1, -1):
-        t = b[k]
+        t, row = b[k], LU[k]
         for j in range(k + 1, n):
-            t -= LU[k, j] * b[j]
-        b[k] = t / LU[k, k]
+            t -= row[j] * b[j]
+        b[k] = t / row[k]
 
 
 @njit(cache=True, fastmath=FAST)
 def _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x, parts,
-            B, M, piv, fall):
+            B, M, piv, fall, step):
     """The move w with xi(w) = target from w (in place), solved or not: chord iterations on
     the Jacobian of the first iterate, refactored at the third (two chord steps land near
     the root, whose Jacobian then serves the rest: 6 residuals a solve at 81^2, against
     9.5 on the first's factors alone) and wherever the largest residual falls by less
     than half; a step that would take a node of hb below a tenth of its value is
-    shortened to stop there. One deterministic function of
-    (h_B, target, the start), as the exactness check needs. x, parts and hb are left at
-    the final w."""
+    shortened to stop there. One deterministic function of (h_B, target, the start), as
+    the exactness check needs. x, parts and hb are left at the final w; fall and step
+    are work."""
     nn, nf = h_B.size, w.size
-    step = np.empty(nf)
     last = -1.0  # no factors yet
     for it in range(steps):
         if not _residual(h_B, w, r_B, K, la, lb, dxf, s, flags, hb, eg, x, parts):
@@ -236,6 +257,13 @@ def _adhesion_energy(h, s):
 
 
 @njit(cache=True, fastmath=FAST)
+def workspace(nodes, faces):
+    """The work arrays of a block move of up to `nodes` nodes and `faces` faces."""
+    return (np.empty(6 * nodes + 12 * faces + nodes * faces + nodes * nodes),
+            np.empty(nodes, np.int64))
+
+
+@njit(cache=True, fastmath=FAST)
 def block_move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_val, Q_ptr,
                Q_idx, Q_val, bvec, c, L_rows, s, flags, steps, tol, return_tol, w):
     """One Metropolis move of a block of a member's film h (free nodes; in place if
@@ -245,10 +273,29 @@ def block_move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_va
     The block: its nodes, each face's ends la, lb in them and spacing dxf, K = dV lap^2 on
     its nodes, `rows` the nodes whose psi it changes and L_rows = lap there on its nodes;
     of the whole film: lap (L_*) and dV lap^2 (Q_*) as CSR, bvec and c = dV lap bvec."""
+    work, piv = workspace(nodes.size, la.size)
+    return _move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_val, Q_ptr,
+                 Q_idx, Q_val, bvec, c, L_rows, s, flags, steps, tol, return_tol, w, work, piv)
+
+
+@njit(cache=True, fastmath=FAST)
+def _move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_val, Q_ptr,
+          Q_idx, Q_val, bvec, c, L_rows, s, flags, steps, tol, return_tol, w, work, piv):
+    """block_move in the work arrays of `workspace` (a step's moves share them)."""
     nn, nf = nodes.size, la.size
     dV, kT = s[0], s[2]
-    h_B = np.empty(nn)
-    r_B = np.empty(nn)
+    h_B, r_B, hb = work[:nn], work[nn:2 * nn], work[2 * nn:3 * nn]
+    eg, fall, y_B = work[3 * nn:4 * nn], work[4 * nn:5 * nn], work[5 * nn:6 * nn]
+    at = 6 * nn
+    x_f, x_r, target_r = work[at:at + nf], work[at + nf:at + 2 * nf], work[at + 2 * nf:at + 3 * nf]
+    back, step = work[at + 3 * nf:at + 4 * nf], work[at + 4 * nf:at + 5 * nf]
+    at += 5 * nf
+    parts = work[at:at + 7 * nf].reshape(nf, 7)
+    at += 7 * nf
+    B = work[at:at + nf * nn].reshape(nf, nn)
+    at += nf * nn
+    M = work[at:at + nn * nn].reshape(nn, nn)
+    piv = piv[:nn]
     for i in range(nn):
         h_B[i] = h[nodes[i]]
     for i in range(nn):  # r_B = dE/dh(h)_B - K h_B, the rest of the film's part
@@ -258,15 +305,11 @@ def block_move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_va
         for j in range(nn):
             acc -= K[i, j] * h_B[j]
         r_B[i] = acc
-    hb, eg, fall = np.empty(nn), np.empty(nn), np.empty(nn)
-    x_f, x_r = np.empty(nf), np.empty(nf)
-    parts, B, M = np.empty((nf, 7)), np.empty((nf, nn)), np.empty((nn, nn))
-    piv = np.empty(nn, np.int64)
     w[:] = 0.0
     if not _newton(h_B, r_B, target, w, K, la, lb, dxf, s, flags, steps, tol, hb, eg, x_f,
-                   parts, B, M, piv, fall):
+                   parts, B, M, piv, fall, step):
         return NONPOSITIVE, -np.inf
-    y_B = h_B.copy()
+    y_B[:] = h_B
     for f in range(nf):
         y_B[la[f]] -= w[f] / dxf[f]
         y_B[lb[f]] += w[f] / dxf[f]
@@ -274,7 +317,8 @@ def block_move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_va
         if not y_B[i] > 0.0:
             return NONPOSITIVE, -np.inf
     logdet_f = _jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv)
-    back = -w
+    for f in range(nf):
+        back[f] = -w[f]
     if not np.isfinite(logdet_f) or not _residual(y_B, back, r_B, K, la, lb, dxf, s, flags,
                                                   hb, eg, x_r, parts):
         return REJECTED, -np.inf
@@ -284,10 +328,10 @@ def block_move(h, target, log_u, nodes, la, lb, dxf, K, rows, L_ptr, L_idx, L_va
     quad = 0.0
     for f in range(nf):
         quad += x_f[f] * x_f[f] - x_r[f] * x_r[f]
-    target_r = x_r.copy()
+    target_r[:] = x_r
     back[:] = 0.0
     if not _newton(y_B, r_B, target_r, back, K, la, lb, dxf, s, flags, steps, tol, hb, eg,
-                   x_r, parts, B, M, piv, fall):
+                   x_r, parts, B, M, piv, fall, step):
         return REJECTED, -np.inf
     size, miss = 0.0, 0.0
     for f in range(nf):
@@ -324,6 +368,12 @@ def member_step(h, noise, log_u, sweep_colour, sweep_noise, colour_ptr, face_ptr
     partition (Blocks.partition), each block's move by block_move with the face normals
     noise[sweep_noise] (0 and 2 the step's halves, 1 the whole), the step's j-th move
     testing log_u[j]; tally += (moves, rejected, nonpositive)."""
+    most_nodes, most_faces = 0, 0
+    for blk in range(face_ptr.size - 1):
+        most_nodes = max(most_nodes, node_ptr[blk + 1] - node_ptr[blk])
+        most_faces = max(most_faces, face_ptr[blk + 1] - face_ptr[blk])
+    work, piv = workspace(most_nodes, most_faces)
+    target, w = np.empty(most_faces), np.empty(most_faces)
     j = 0
     for sweep in range(sweep_colour.size):
         which = sweep_noise[sweep]
@@ -333,15 +383,14 @@ def member_step(h, noise, log_u, sweep_colour, sweep_noise, colour_ptr, face_ptr
             f0, f1 = face_ptr[blk], face_ptr[blk + 1]
             n0, n1 = node_ptr[blk], node_ptr[blk + 1]
             r0, r1 = row_ptr[blk], row_ptr[blk + 1]
-            target = np.empty(f1 - f0)
             for f in range(f0, f1):
                 target[f - f0] = noise[which, faces[f]]
-            outcome, _ = block_move(
-                h, target, log_u[j], nodes[n0:n1], la[f0:f1], lb[f0:f1], dxf[f0:f1],
+            outcome, _ = _move(
+                h, target[:f1 - f0], log_u[j], nodes[n0:n1], la[f0:f1], lb[f0:f1], dxf[f0:f1],
                 K[K_ptr[blk]:K_ptr[blk + 1]].reshape(n1 - n0, n1 - n0), rows[r0:r1], L_ptr,
                 L_idx, L_val, Q_ptr, Q_idx, Q_val, bvec, c,
                 L_rows[LR_ptr[blk]:LR_ptr[blk + 1]].reshape(r1 - r0, n1 - n0), s, flags,
-                steps, tol, return_tol, np.empty(f1 - f0))
+                steps, tol, return_tol, w[:f1 - f0], work, piv)
             j += 1
             tally[0] += 1
             if outcome != ACCEPTED:

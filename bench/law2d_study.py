@@ -22,6 +22,7 @@ import h5py
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from box_study import mean_se, row  # noqa: E402
 from tsblister.theory import ensemble_exponent  # noqa: E402
 
 TIMES = (1e-6, 1e-5, 1e-4, 1e-3)
@@ -54,13 +55,7 @@ def read(spec):
 
 def nearest(t, x):
     """Index of the save nearest x (log scale), or None beyond the run's end."""
-    if x > t[-1] * 1.01:
-        return None
-    return int(np.argmin(np.abs(np.log(np.maximum(t, 1e-300) / x))))
-
-
-def mean_se(y):
-    return y.mean(), y.std(ddof=1) / np.sqrt(len(y))
+    return None if x > t[-1] * 1.01 else row(t, x)
 
 
 def main(argv=None):

@@ -85,6 +85,16 @@ def _residual(h_B, w, r_B, K, la, lb, dxf, s, flags, hb, eg, x, parts):
 
 
 @njit(cache=True, fastmath=FAST)
+def _log_product(logdet, prod, x):
+    """(logdet, prod) after multiplying x into the product whose log is logdet + log(prod):
+    a log is taken only where prod leaves [1e-100, 1e100], not one a factor."""
+    prod *= x
+    if not 1e-100 < prod < 1e100:
+        return logdet + np.log(prod), 1.0
+    return logdet, prod
+
+
+@njit(cache=True, fastmath=FAST)
 def _jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv):
     """Factors of d xi/dw = U (I + B G_B^T / 2) of a block, U = diag(u), B = U^-1 d xi/d hb,
     in node space: M = I + G_B^T B / 2 (nodes x nodes, fewer than the faces in 2D) by LU
@@ -92,15 +102,12 @@ def _jacobian(hb, K, la, lb, dxf, s, flags, parts, B, M, piv):
     dV, dt, vdw, spring = s[0], s[1], s[3], s[4]
     nn, nf = hb.size, la.size
     B[:, :] = 0.0
-    logdet, prod = 0.0, 1.0  # log prod u, the product's log taken as in _lu
+    logdet, prod = 0.0, 1.0  # log prod u = logdet + log(prod)
     for f in range(nf):
         a, b = la[f], lb[f]
         u, D, g, r, m_a, m_b, ito = (parts[f, 0], parts[f, 1], parts[f, 2], parts[f, 3],
                                      parts[f, 4], parts[f, 5], parts[f, 6])
-        prod *= u
-        if not 1e-100 < prod < 1e100:
-            logdet += np.log(prod)
-            prod = 1.0
+        logdet, prod = _log_product(logdet, prod, u)
         c = (dt * g - 0.5 * r / D) / dV
         B[f, a] += c * m_a
         B[f, b] += c * m_b
@@ -164,10 +171,7 @@ def _lu(J, piv):
         if p != k:
             for j in range(n):
                 J[k, j], J[p, j] = J[p, j], J[k, j]
-        prod *= big
-        if not 1e-100 < prod < 1e100:
-            logdet += np.log(prod)
-            prod = 1.0
+        logdet, prod = _log_product(logdet, prod, big)
         inverse = 1.0 / J[k, k]
         top, held = J[k], -1
         for i in range(k + 1, n):

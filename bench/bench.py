@@ -1,6 +1,6 @@
 """tsblister's benchmark: prints tables and writes them to docs/performance.md.
 
-    python bench/bench.py                   # the full benchmark (about 20 min on 2 cores)
+    python bench/bench.py                   # the full benchmark (about 30 min on 2 cores)
     python bench/bench.py --quick --out -   # a smoke test of every part (a few minutes; stdout)
 
 1. Cost of a noisy step per grid and solver stack (1 rank; in 2D "default" is the noisy
@@ -22,12 +22,14 @@
    refinements: 41^2 at Figure 2's dt (2e-7 on the path of 1.6e-6), 81^2 at the same dt and
    at 2e-7/16, the same relative noise, and 321^2 at 2e-7/16/256, with the default stack
    and with multigrid, in rounds that alternate the runs; median, minimum and maximum over
-   the rounds, and the growth from 81^2 to 321^2 at the same relative noise.
+   the rounds, and the growth from 81^2 to 321^2 at the same relative noise, per interval,
+   per Newton iteration and in PETSc's flops per Newton iteration.
 6. The 2D default noisy step, the midpoint scheme in blocks of 4 (N = 1 and 4, 1 rank,
    bench/block_case.py in its own process, its partitions built first and the steps timed
    inside it after two warm-up steps): ms per member-step at 41^2, 81^2 and 161^2,
-   dt = 2e-7, in rounds alternating the runs; median, minimum and maximum, the block moves
-   a step and their acceptance.
+   dt = 2e-7, and at 321^2, dt = 2e-7/256 (the relative noise of 81^2), in rounds
+   alternating the runs; median, minimum and maximum, the block moves a step and their
+   acceptance, and the growth from 81^2 to 321^2 at the same relative noise.
 
 Each case runs in its own process (bench/case.py) with a time limit; a case that fails or
 runs out of time is reported as such in the table, not left out.
@@ -327,6 +329,7 @@ def section_midpoint(quick, timeout):
              "per interval | refined intervals |", "|---|---|---|---|---|---|---|---|"]
     ms = {run: [] for run in runs}
     newton = {run: [] for run in runs}
+    flops = {}  # PETSc flops per Newton iteration: the same in every round
     last = {}
     for _ in range(rounds):
         for run in runs:
@@ -337,6 +340,7 @@ def section_midpoint(quick, timeout):
                 ms[run].append(res["ms_per_step"] * per)
                 newton[run].append(res["newton_per_step"] * per)
                 last[run] = (res["krylov_per_step"] * per, res["steps"] - intervals)
+                flops[run] = res["flops_per_step"] / res["newton_per_step"]
             else:
                 ms[run].append(float("nan"))
                 newton[run].append(float("nan"))
@@ -362,17 +366,20 @@ def section_midpoint(quick, timeout):
         per_interval = [growth_exponent(a, b, lo[0], hi[0], 2) for a, b in zip(ms[lo], ms[hi])]
         per_newton = [growth_exponent(a / na, b / nb, lo[0], hi[0], 2) for a, b, na, nb in
                       zip(ms[lo], ms[hi], newton[lo], newton[hi])]
+        work = (f", PETSc flops per Newton iteration "
+                f"{growth_exponent(flops[lo], flops[hi], lo[0], hi[0], 2):.3f}"
+                if lo in flops and hi in flops else "")
         lines.append(f"- {stack}: from {lo[0]}^2 to {hi[0]}^2 at the same relative noise the "
                      "cost grows as (unknowns)^p, p per interval "
                      f"{', '.join(f'{x:.2f}' for x in per_interval)}, per Newton iteration "
-                     f"{', '.join(f'{x:.2f}' for x in per_newton)} (one a round).")
+                     f"{', '.join(f'{x:.2f}' for x in per_newton)} (one a round){work}.")
         print(lines[-1], flush=True)
     lines.append("")
     return lines
 
 
 BLOCK_RUNS = ((41, 2e-7, 4, 1.0), (41, 2e-7, 4, 4.0), (81, 2e-7, 4, 1.0),
-              (161, 2e-7, 4, 1.0))
+              (161, 2e-7, 4, 1.0), (321, 2e-7 / 256, 4, 1.0))
 
 
 def section_blocks(quick, timeout):
@@ -407,6 +414,14 @@ def section_blocks(quick, timeout):
                          f"{ok[-1]['accepted']:.3f} |")
         print(lines[-1], flush=True)
     lines.append("")
+    lo, hi = runs[min(2, len(runs) - 1)], runs[-1]  # 81^2 and 321^2
+    if hi[0] == 321 and np.isclose(lo[1] * ((lo[0] - 1) / (hi[0] - 1)) ** 4, hi[1], rtol=1e-9):
+        p = [growth_exponent(a["ms_per_member_step"], b["ms_per_member_step"], lo[0], hi[0], 2)
+             for a, b in zip(got[lo], got[hi]) if a is not None and b is not None]
+        lines += [f"- From {lo[0]}^2 to {hi[0]}^2 at the same relative noise (dt scaled as "
+                  f"dx^4) a member-step costs (unknowns)^p, p = "
+                  f"{', '.join(f'{x:.2f}' for x in p)} (one a round).", ""]
+        print(lines[-2], flush=True)
     return lines
 
 

@@ -2,9 +2,9 @@
 
 Runs one realization of the tsblister run the options describe and prints one JSON line:
 wall time per step after the first WARM steps (so the set-up of the coloring or of the
-preconditioner is not counted), Newton and Krylov iterations per step, failed Newton solves,
-peak resident memory (largest rank), the wall time of the whole solve (without the start-up
-of Python and PETSc), and the saved times with H there.
+preconditioner is not counted), Newton and Krylov iterations and PETSc's flops (all ranks)
+per step, failed Newton solves, peak resident memory (largest rank), the wall time of the
+whole solve (without the start-up of Python and PETSc), and the saved times with H there.
 """
 
 import json
@@ -34,7 +34,8 @@ def main(argv):
     def monitor(ts, step, t, U):
         if step == warm:
             mark.update(wall=time.perf_counter(), snes=ts.getSNESIterations(),
-                        ksp=ts.getKSPIterations(), fail=ts.getSNESFailures())
+                        ksp=ts.getKSPIterations(), fail=ts.getSNESFailures(),
+                        flops=PETSc.Log.getFlops())
 
     ts.setMonitor(monitor)
     start = time.perf_counter()
@@ -42,6 +43,7 @@ def main(argv):
     end = time.perf_counter()
     steps = ts.getStepNumber() - warm
     comm = MPI.COMM_WORLD
+    flops = comm.allreduce(PETSc.Log.getFlops() - mark["flops"])
     rss = comm.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, op=MPI.MAX)
     if comm.rank == 0:
         print(json.dumps({
@@ -49,6 +51,7 @@ def main(argv):
             "ms_per_step": 1e3 * (end - mark["wall"]) / steps,
             "newton_per_step": (ts.getSNESIterations() - mark["snes"]) / steps,
             "krylov_per_step": (ts.getKSPIterations() - mark["ksp"]) / steps,
+            "flops_per_step": flops / steps,
             "failed_solves": ts.getSNESFailures() - mark["fail"],
             "peak_mb": rss / 1024.0,
             "solve_s": end - start,

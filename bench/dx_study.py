@@ -2,10 +2,10 @@
 compared. The ensembles are independent (a grid's faces draw their own Brownian path), so
 a difference's standard error combines both.
 
-Prints, for each file: dx, dt, realizations, the rejected fraction, <R>, <front> and <H>
-at the saves nearest 1e-4, 1e-3 and 1e-2 (mean ± SE over the realizations), their
-exponents over [1e-4, 1e-3] and [1e-3, 1e-2] (95% jackknife intervals), and each value's
-change against the first file (± the combined SE).
+Prints, for each file: dx, dt, realizations, the rejected fraction, <R>, <front>, <H> and
+<R_excess> at the saves nearest 1e-4, 1e-3 and 1e-2 (mean ± SE over the realizations),
+their exponents over [1e-4, 1e-3] and [1e-3, 1e-2] (95% jackknife intervals), and each
+value's change against the first file (± the combined SE).
 
     python bench/dx_study.py out/campaign/fig35_N8.h5 out/dx_study/dx025/dt3.h5
 """
@@ -22,7 +22,7 @@ from tsblister.theory import ensemble_exponent  # noqa: E402
 
 TIMES = (1e-4, 1e-3, 1e-2)
 WINDOWS = ((1e-4, 1e-3), (1e-3, 1e-2))
-QUANTITIES = ("R", "front", "H")
+QUANTITIES = ("R", "front", "H", "R_excess")  # R_excess: the contour-free radius
 
 
 def read(path):
@@ -32,7 +32,7 @@ def read(path):
         steps = round(t[-1] / float(p["dt"]))
         rejected = e["rejections"][:, -1].sum() / (steps * len(e["R"]))
         return {"dx": spacing, "dt": float(p["dt"]), "t": t, "M": len(e["R"]),
-                "rejected": rejected, **{q: e[q][:] for q in QUANTITIES}}
+                "rejected": rejected, **{q: e[q][:] for q in QUANTITIES if q in e}}
 
 
 def main():
@@ -40,6 +40,9 @@ def main():
     ap.add_argument("files", nargs="+", help="ensemble outputs, the reference first")
     runs = [read(p) for p in ap.parse_args().files]
     for q in QUANTITIES:
+        if any(q not in run for run in runs):
+            print(f"\n{q}: not in every file (written before it was recorded)")
+            continue
         cols = [f"<{q}>({t:g})" for t in TIMES] + [f"exponent [{lo:g}, {hi:g}] (95%)"
                                                    for lo, hi in WINDOWS]
         print(f"\n| dx | dt | M | rejected | {' | '.join(cols)} |")

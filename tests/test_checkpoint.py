@@ -147,6 +147,38 @@ def test_a_checkpoint_older_than_an_option_reads_it_as_its_default(tmp_path):
     assert_same(fields(out), fields(ref))
 
 
+def test_a_checkpoint_older_than_r_excess_and_the_moves_fills_them_with_nan(tmp_path):
+    """A checkpoint whose rows lack R_excess and the moves (written before they were
+    recorded: here deleted and the file resealed) restarts the run: the saves it holds get
+    NaN for them, the later saves their values, and everything else is the uninterrupted
+    run's, bit for bit."""
+    from tsblister.checkpoint import seal_and_replace
+    args = METROPOLIS
+    ref, out, ck = tmp_path / "ref.h5", tmp_path / "out.h5", tmp_path / "c.ckpt"
+    assert run_cli(*args, "-blister_output", ref).returncode == 0
+    r = run_cli(*args, "-blister_checkpoint", ck, "-blister_stop_at", 1e-5, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(ck, "r+") as f:
+        parts = [k for k in f if k.startswith("part")]
+        assert parts
+        for name in parts:
+            del f[name]["rows"]["R_excess"], f[name]["rows"]["moves"]
+    old = tmp_path / "old.ckpt"
+    seal_and_replace(ck, old)
+    r = run_cli(*args, "-blister_restart", old, "-blister_output", out)
+    assert r.returncode == 0, r.stderr
+    assert_same(fields(out), fields(ref))
+    with h5py.File(ref, "r") as a, h5py.File(out, "r") as b:
+        t = a["diagnostics/t"][()]
+        held = t <= 1e-5 * (1 + 1e-12)
+        assert 1 < held.sum() < t.size
+        for key in ("diagnostics/R_excess", "interventions/moves"):
+            old_rows, new_rows = b[key][()], a[key][()]
+            assert np.isnan(old_rows[held]).all(), key
+            np.testing.assert_array_equal(old_rows[~held], new_rows[~held], err_msg=key)
+            assert np.isfinite(new_rows).all(), key
+
+
 @pytest.mark.parametrize("model", ["deterministic", "noisy", "midpoint", "metropolis",
                                    "blocks"])
 def test_wall_clock_checkpoints_do_not_change_the_run(tmp_path, reference, model):

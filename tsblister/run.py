@@ -200,9 +200,11 @@ class Run:
         several = len(self.members) > 1
         if p["quiet"] or self.world.rank != 0 or not (several or p["realizations"] == 1):
             return
-        if several:
-            line = (f"t={t:.4e} round {self.k + 1}/{self.count}: <R>={np.mean(values['R']):.5g}"
-                    f" <front>={np.mean(values['front']):.5g}")
+        if several:  # the means are of the members world rank 0 holds
+            whose = "rank 0's " if self.world.size > 1 else ""
+            line = (f"t={t:.4e} round {self.k + 1}/{self.count}, {whose}{len(self.members)} "
+                    f"members: <R>={np.mean(values['R']):.5g} "
+                    f"<front>={np.mean(values['front']):.5g}")
         else:
             line = (f"t={t:.4e} mass={values['mass'][0]:.10g} H={values['H'][0]:.5g} "
                     f"R={values['R'][0]:.5g} front={values['front'][0]:.5g}")

@@ -27,6 +27,9 @@ from launch import tsblister  # noqa: E402
 from tsblister.theory import ensemble_exponent  # noqa: E402
 
 
+REACH = 1.2  # a time counts as reached when the last save is within this factor of it
+
+
 def run(dt, base, count, args, out):
     """One level: run it (or, with --reuse, read its output) and return the saves, the
     quantities per realization, the realizations' indices, the acceptance and the wall."""
@@ -92,10 +95,10 @@ def table(q, results, args):
     """The tables of one quantity q over the runs."""
     t = results[0][1]
     saved = np.log10(np.where(t > 0, t, np.nan))  # the save nearest each half-decade
+    reach = t[-1] * REACH
     marks = sorted({int(np.nanargmin(np.abs(saved - np.log10(m))))
-                    for m in (1e-4, 3.16e-4, 1e-3, 3.16e-3, 1e-2) if t[1] <= m <= t[-1] * 1.01})
-    windows = [(lo, hi) for lo, hi in ((1e-4, 1e-3), (1e-3, 1e-2))
-               if hi <= t[-1] * (1 + 1e-9)]
+                    for m in (1e-4, 3.16e-4, 1e-3, 3.16e-3, 1e-2) if t[1] <= m <= reach})
+    windows = [(lo, hi) for lo, hi in ((1e-4, 1e-3), (1e-3, 1e-2)) if hi <= reach]
     counts = sorted({len(r[3]) for r in results})
     print(f"\n{q}: {args.options} {' '.join(args.extra)}, {' or '.join(map(str, counts))} "
           f"realizations, one Brownian path per realization (noise_dt = {args.dt:g}); +- is "

@@ -5,7 +5,8 @@ a difference's standard error combines both.
 Prints, for each file: dx, dt, realizations, the rejected fraction, <R>, <front>, <H> and
 <R_excess> at the saves nearest 1e-4, 1e-3 and 1e-2 (mean ± SE over the realizations),
 their exponents over [1e-4, 1e-3] and [1e-3, 1e-2] (95% jackknife intervals), and each
-value's change against the first file (± the combined SE).
+value's change against the first file (± the combined SE); a time or window that a
+shorter run does not reach is left blank.
 
     python bench/dx_study.py out/campaign/fig35_N8.h5 out/dx_study/dx025/dt3.h5
 """
@@ -23,6 +24,7 @@ from tsblister.theory import ensemble_exponent  # noqa: E402
 TIMES = (1e-4, 1e-3, 1e-2)
 WINDOWS = ((1e-4, 1e-3), (1e-3, 1e-2))
 QUANTITIES = ("R", "front", "H", "R_excess")  # R_excess: the contour-free radius
+REACH = 1.2  # a time counts as reached when the last save is within this factor of it
 
 
 def read(path):
@@ -55,12 +57,18 @@ def main():
             se = [run[q][:, i].std(ddof=1) / np.sqrt(M) for i in marks]
             cells = []
             for k in range(len(TIMES)):
+                if TIMES[k] > t[-1] * REACH:  # a shorter run: not reached
+                    cells.append("")
+                    continue
                 cell = f"{mean[k]:.4f} ± {se[k]:.4f}"
                 if ref is not None:
                     d, s = mean[k] - ref[0][k], np.hypot(se[k], ref[1][k])
                     cell += f" ({100 * d / ref[0][k]:+.1f} ± {100 * s / ref[0][k]:.1f}%)"
                 cells.append(cell)
             for lo, hi in WINDOWS:
+                if hi > t[-1] * REACH:
+                    cells.append("")
+                    continue
                 b, s = ensemble_exponent(t, run[q], lo, hi)
                 cells.append(f"{b:.3f} ± {1.96 * s:.3f}")
             ref = ref or (mean, se)

@@ -84,6 +84,12 @@ def growth_exponent(cost_lo, cost_hi, lo, hi, dim):
     return np.log(cost_hi / cost_lo) / (dim * np.log(hi / lo))
 
 
+def same_relative_noise(lo, hi):
+    """Whether runs (nodes, dt, ...) lo and hi have dt scaled as dx^4: the same noise
+    relative to the film."""
+    return np.isclose(lo[1] * ((lo[0] - 1) / (hi[0] - 1)) ** 4, hi[1], rtol=1e-9)
+
+
 def run_case(args, ranks=1, warm=1, timeout=600):
     """Run bench/case.py with PETSc options `args`; its JSON result, or {'error': why}."""
     cmd = [sys.executable, str(ROOT / "bench/case.py"), str(warm), *map(str, args),
@@ -361,7 +367,7 @@ def section_midpoint(quick, timeout):
         if len(own) < 2:
             continue
         lo, hi = own[-2:]
-        if not np.isclose(lo[1] * ((lo[0] - 1) / (hi[0] - 1)) ** 4, hi[1], rtol=1e-9):
+        if not same_relative_noise(lo, hi):
             continue  # not a pair at the same relative noise
         per_interval = [growth_exponent(a, b, lo[0], hi[0], 2) for a, b in zip(ms[lo], ms[hi])]
         per_newton = [growth_exponent(a / na, b / nb, lo[0], hi[0], 2) for a, b, na, nb in
@@ -415,7 +421,7 @@ def section_blocks(quick, timeout):
         print(lines[-1], flush=True)
     lines.append("")
     lo, hi = runs[min(2, len(runs) - 1)], runs[-1]  # 81^2 and 321^2
-    if hi[0] == 321 and np.isclose(lo[1] * ((lo[0] - 1) / (hi[0] - 1)) ** 4, hi[1], rtol=1e-9):
+    if hi[0] == 321 and same_relative_noise(lo, hi):
         p = [growth_exponent(a["ms_per_member_step"], b["ms_per_member_step"], lo[0], hi[0], 2)
              for a, b in zip(got[lo], got[hi]) if a is not None and b is not None]
         lines += [f"- From {lo[0]}^2 to {hi[0]}^2 at the same relative noise (dt scaled as "

@@ -6,7 +6,8 @@ Prints, for each file: dx, dt, realizations, the rejected fraction, <R>, <front>
 <R_excess> at the saves nearest 1e-4, 1e-3 and 1e-2 (mean ± SE over the realizations),
 their exponents over [1e-4, 1e-3] and [1e-3, 1e-2] (95% jackknife intervals), and each
 value's change against the first file (± the combined SE); a time or window that a
-shorter run does not reach is left blank.
+shorter run does not reach is left blank, and so is a change at a time the first file
+does not reach.
 
     python bench/dx_study.py out/campaign/fig35_N8.h5 out/dx_study/dx025/dt3.h5
 """
@@ -25,6 +26,11 @@ TIMES = (1e-4, 1e-3, 1e-2)
 WINDOWS = ((1e-4, 1e-3), (1e-3, 1e-2))
 QUANTITIES = ("R", "front", "H", "R_excess")  # R_excess: the contour-free radius
 REACH = 1.2  # a time counts as reached when the last save is within this factor of it
+
+
+def reached(t, time):
+    """Whether saves t reach time (a shorter run's later times and windows stay blank)."""
+    return time <= t[-1] * REACH
 
 
 def read(path):
@@ -57,21 +63,21 @@ def main():
             se = [run[q][:, i].std(ddof=1) / np.sqrt(M) for i in marks]
             cells = []
             for k in range(len(TIMES)):
-                if TIMES[k] > t[-1] * REACH:  # a shorter run: not reached
+                if not reached(t, TIMES[k]):
                     cells.append("")
                     continue
                 cell = f"{mean[k]:.4f} ± {se[k]:.4f}"
-                if ref is not None:
+                if ref is not None and reached(ref[2], TIMES[k]):
                     d, s = mean[k] - ref[0][k], np.hypot(se[k], ref[1][k])
                     cell += f" ({100 * d / ref[0][k]:+.1f} ± {100 * s / ref[0][k]:.1f}%)"
                 cells.append(cell)
             for lo, hi in WINDOWS:
-                if hi > t[-1] * REACH:
+                if not reached(t, hi):
                     cells.append("")
                     continue
                 b, s = ensemble_exponent(t, run[q], lo, hi)
                 cells.append(f"{b:.3f} ± {1.96 * s:.3f}")
-            ref = ref or (mean, se)
+            ref = ref or (mean, se, t)
             print(f"| {run['dx']:g} | {run['dt']:.4g} | {M} | {run['rejected']:.4f} | "
                   + " | ".join(cells) + " |")
 

@@ -9,6 +9,8 @@ two boxes with z = difference / its standard error (independent ensembles); and 
 of R and the front with the contour, realization by realization.
 
     python bench/box_study.py --boxes 3 4.5 --realizations 40 --contours 2 5 --contour-realizations 16
+    python bench/box_study.py --dx 0.025 --contours --out out/box_study025 -- -blister_dt 6.25e-8 \
+        -blister_nsave 41  # the campaign's saves: its out/campaign/fig35_N8.h5 may be L3.h5
 """
 
 import argparse
@@ -25,7 +27,7 @@ def run(out, args, L, *extra):
     if not out.exists():
         tsblister(args.ranks, "-options_file", ROOT / "options/n8.opts", "-blister_L", repr(L),
                   "-da_grid_x", int(round(2 * L / args.dx)) + 1, "-blister_quiet",
-                  "-blister_output", out, *extra)
+                  "-blister_output", out, *extra, *args.extra)
     with h5py.File(out, "r") as f:
         e = f["ensemble"]
         return f["diagnostics/t"][:], {k: e[k][:] for k in ("R", "front", "H", "R_domain",
@@ -49,19 +51,23 @@ def main():
     ap.add_argument("--contour-realizations", type=int, default=16)
     ap.add_argument("--ranks", type=int, default=2)
     ap.add_argument("--out", default="out/box_study", help="outputs (kept: a rerun reads them)")
+    ap.add_argument("extra", nargs="*", help="more tsblister options for every run (after --)")
     args = ap.parse_args()
     out = ROOT / args.out
     os.makedirs(out, exist_ok=True)
-    boxes = {}
+    boxes, saves = {}, {}
     print("| box | realizations | smallest wall gap | rows with pieces > 1 (t >= 1e-4) |")
     print("|---|---|---|---|")
     for L in args.boxes:
         t, d = run(out / f"L{L:g}.h5", args, L, "-blister_realizations", str(args.realizations))
-        boxes[L] = d
+        boxes[L], saves[L] = d, t
         print(f"| [-{L:g}, {L:g}] | {len(d['R'])} | {d['wall_gap'].min():.3f} | "
               f"{np.mean(d['pieces'][:, t >= 1e-4] > 1):.3f} |")
     if len(args.boxes) > 1:
         a, b = (boxes[L] for L in args.boxes[:2])
+        ta, tb = (saves[L] for L in args.boxes[:2])
+        if ta.shape != tb.shape or not np.allclose(ta, tb, rtol=1e-2):  # saves round to dt
+            raise SystemExit("box_study: the two boxes' outputs have other saves")
         print(f"\n| t | quantity | L = {args.boxes[0]:g} | L = {args.boxes[1]:g} | z |")
         print("|---|---|---|---|---|")
         for target in TIMES:

@@ -23,11 +23,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from dx_study import reached  # noqa: E402
 from launch import tsblister  # noqa: E402
 from tsblister.theory import ensemble_exponent  # noqa: E402
-
-
-REACH = 1.2  # a time counts as reached when the last save is within this factor of it
 
 
 def run(dt, base, count, args, out):
@@ -42,10 +40,14 @@ def run(dt, base, count, args, out):
                          "-blister_snapshot_every", 0,
                          "-blister_quiet", "-blister_output", out, *args.extra)
     with h5py.File(out, "r") as f:
-        e = f["ensemble"]
-        steps = round(args.t_end / dt)
+        e, p, t = f["ensemble"], f["parameters"].attrs, f["diagnostics/t"][:]
+        ran = tuple(float(p[k]) for k in ("dt", "noise_dt", "t_end"))
+        if ran != (dt, base, args.t_end):
+            sys.exit(f"dt_study: {out} ran dt = {ran[0]:g} on the path of {ran[1]:g} to "
+                     f"{ran[2]:g}, not {dt:g} on {base:g} to {args.t_end:g} (not --reuse)")
+        steps = round(t[-1] / dt)
         rejected = e["rejections"][:, -1].sum() / (steps * len(e["rejections"]))
-        return (f["diagnostics/t"][:], {q: e[q][:] for q in args.quantity},
+        return (t, {q: e[q][:] for q in args.quantity},
                 e["realization"][:], 1 - rejected, wall)
 
 
@@ -77,8 +79,12 @@ def main():
     results = []
     for k, level in enumerate(range(args.first_level, args.first_level + args.levels)):
         dt = args.dt / 2 ** level
-        results.append((dt,) + run(dt, args.dt, counts[k], args,
-                                   ROOT / args.out / f"dt{level}.h5"))
+        out = ROOT / args.out / f"dt{level}.h5"
+        results.append((dt,) + run(dt, args.dt, counts[k], args, out))
+        t, first = results[-1][1], results[0]
+        if len(t) != len(first[1]) or np.abs(t - first[1]).max() > 2 * first[0]:  # saves round
+            sys.exit(f"dt_study: {out}'s saves are not those of level {args.first_level} "
+                     "(a kept level of another --t-end or -blister_nsave; not --reuse)")
     for q in args.quantity:
         table(q, results, args)
 
@@ -95,10 +101,9 @@ def table(q, results, args):
     """The tables of one quantity q over the runs."""
     t = results[0][1]
     saved = np.log10(np.where(t > 0, t, np.nan))  # the save nearest each half-decade
-    reach = t[-1] * REACH
     marks = sorted({int(np.nanargmin(np.abs(saved - np.log10(m))))
-                    for m in (1e-4, 3.16e-4, 1e-3, 3.16e-3, 1e-2) if t[1] <= m <= reach})
-    windows = [(lo, hi) for lo, hi in ((1e-4, 1e-3), (1e-3, 1e-2)) if hi <= reach]
+                    for m in (1e-4, 3.16e-4, 1e-3, 3.16e-3, 1e-2) if t[1] <= m and reached(t, m)})
+    windows = [(lo, hi) for lo, hi in ((1e-4, 1e-3), (1e-3, 1e-2)) if reached(t, hi)]
     counts = sorted({len(r[3]) for r in results})
     print(f"\n{q}: {args.options} {' '.join(args.extra)}, {' or '.join(map(str, counts))} "
           f"realizations, one Brownian path per realization (noise_dt = {args.dt:g}); +- is "

@@ -53,3 +53,11 @@ def test_campaign_refuses_unknown_arguments():
     r = subprocess.run(["bash", str(ROOT / "jobs/fig35.sh"), "--fast"], capture_output=True,
                        text=True)
     assert r.returncode == 2 and "unknown argument '--fast'" in r.stderr
+
+
+def test_campaign_refuses_a_grid_without_a_measured_dt(tmp_path):
+    env = dict(os.environ, DX="0.1", OUT=str(tmp_path))
+    r = subprocess.run(["bash", str(ROOT / "jobs/fig35.sh")], env=env, capture_output=True,
+                       text=True)
+    assert r.returncode == 2 and "DX=0.1 has no measured dt" in r.stderr
+    assert not list(tmp_path.iterdir())  # nothing run

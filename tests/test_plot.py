@@ -8,6 +8,8 @@ import h5py
 import numpy as np
 import pytest
 
+from tsblister.theory import AREA_1D, front_radius
+
 EPS = 0.01
 T = np.concatenate([[0.0], np.geomspace(1e-5, 1e-2, 31)])
 B_DET = 2 / 17
@@ -34,6 +36,7 @@ def write_run(path, dim, N, M, R, H, nx=33):
         p.attrs["N"], p.attrs["dim"], p.attrs["eps"], p.attrs["realizations"] = N, dim, EPS, M
         d = f.create_group("diagnostics")
         d["t"], d["R"], d["H"], d["mass"] = T, R, H, np.full(T.size, 0.23)
+        d["front"] = (math.sqrt(7) if dim == 1 else 2.0) * np.asarray(R)
         d["X"] = np.zeros((T.size, 2)) if dim == 2 else np.zeros(T.size)
         s = f.create_group("snapshots")
         s["t"], s["h"] = T, h
@@ -43,7 +46,8 @@ def write_run(path, dim, N, M, R, H, nx=33):
             g["y"] = x
         if M > 1:
             e = f.create_group("ensemble")
-            for name, mean in (("R", R), ("H", H), ("mass", d["mass"][...])):
+            for name, mean in (("R", R), ("H", H), ("front", d["front"][...]),
+                               ("mass", d["mass"][...])):
                 e[name] = np.tile(mean, (M, 1))  # identical realizations: mean exact
                 e[f"{name}_mean"], e[f"{name}_sem"] = mean, np.full(T.size, 0.01) * mean
             e["h_mean"] = h + 0.002 * rng.standard_normal(h.shape)
@@ -103,8 +107,16 @@ def test_campaign_figures_and_table(tmp_path):
     assert abs(b - 0.25) < 1e-6 and se < 1e-6
     assert abs(float(rows["fig35_N0.h5"]["b_R ± SE"].split("±")[0]) - B_DET) < 1e-6
     assert abs(float(rows["fig2_N0.h5"]["b_H ± SE"].split("±")[0]) + 2 / 11) < 1e-6
+    front = table_rows(text, "| file | dim | N | M | fit window | b_front")
+    assert abs(float(front["fig35_N8.h5"]["b_front ± SE"].split("±")[0]) - 0.25) < 1e-6
+    last_R = float(front["fig35_N8.h5"]["<R>"].split("±")[0])
+    assert last_R == pytest.approx(T[-1] ** 0.25, abs=1e-4)
     cross = table_rows(text, "| file | N | M | t_x")
     assert float(cross["fig35_N8.h5"]["t_x"]) == pytest.approx(T_CROSS, rel=1e-3)
+    # c puts the crossing of the peeling front and c (N^2 V t)^(1/4) at the measured t_x
+    c = float(cross["fig35_N8.h5"]["c"])
+    R_s = c * (8.0 ** 2 * AREA_1D * T_CROSS) ** 0.25
+    assert R_s == pytest.approx(front_radius(T_CROSS, 1, EPS, AREA_1D), rel=0.01)
 
 
 def test_partial_campaign_skips_figures(tmp_path):

@@ -45,6 +45,7 @@ class Run:
     H_sem: np.ndarray
     R_all: np.ndarray  # [M, times] per realization (one row for a single run)
     H_all: np.ndarray
+    front_all: np.ndarray
     front: np.ndarray  # the blister region's front (NaN in files written before it)
     front_sem: np.ndarray
     snap_t: np.ndarray
@@ -117,8 +118,8 @@ def load_run(path):
             H_sem = np.asarray(ens["H_sem"][:nt], float) if M > 1 else nan
             front_sem = np.asarray(ens["front_sem"][:nt], float) \
                 if M > 1 and "front_sem" in ens else nan
-            every = {k: np.asarray(ens[k][:, :nt], float) if M > 1 else rows[k][None, :]
-                     for k in ("R", "H")}
+            every = {k: np.asarray(ens[k][:, :nt], float) if M > 1 and k in ens
+                     else rows[k][None, :] for k in ("R", "H", "front")}
             s = f["snapshots"]
             ns = min(s["t"].shape[0], s["h"].shape[0])
             snap_t = np.asarray(s["t"][:ns], float)
@@ -129,9 +130,8 @@ def load_run(path):
                 path=path, N=float(par["N"]), dim=int(par["dim"]), eps=float(par["eps"]),
                 M=M, status=_attr(f, "status"), t=t, R=rows["R"], H=rows["H"],
                 X=rows["X"], R_sem=R_sem, H_sem=H_sem, R_all=every["R"], H_all=every["H"],
-                front=rows["front"], front_sem=front_sem,
-                snap_t=snap_t,
-                snap_h=snap_h, h_mean=h_mean, x=np.asarray(g["x"][...], float),
+                front_all=every["front"], front=rows["front"], front_sem=front_sem,
+                snap_t=snap_t, snap_h=snap_h, h_mean=h_mean, x=np.asarray(g["x"][...], float),
                 y=np.asarray(g["y"][...], float) if "y" in g else np.empty(0))
     except PlotInputError:
         raise

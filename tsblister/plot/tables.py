@@ -6,8 +6,11 @@ from fractions import Fraction
 
 import numpy as np
 
-from ..theory import EXPONENTS, ensemble_exponent, fit_power_law
-from .read import FRONT
+from ..regimes import crossover_time
+from ..theory import AREA_1D, EXPONENTS, ensemble_exponent, fit_power_law
+
+# The 1D laws A t^(2/17) and c (N^2 V t)^(1/4) cross at t_x ~ c^(-68/9)
+CROSSOVER_POWER = 1 / (EXPONENTS[(1, "stochastic")][0] - EXPONENTS[(1, "deterministic")][0])
 
 
 def positive(t, *ys):
@@ -38,7 +41,7 @@ def exponent_rows(camp, fit_1d, fit_2d):
     for run in camp.runs():
         lo, hi = fit_window(run, fit_1d, fit_2d)
         row = {"run": run, "window": (lo, hi)}
-        for k, name in enumerate(("R", "H")):
+        for name, k in (("R", 0), ("H", 1), ("front", 0)):  # the front follows R's law
             theory = {reg: EXPONENTS[(run.dim, reg)][k] for reg in ("deterministic",
                                                                     "stochastic")}
             try:
@@ -104,8 +107,17 @@ def _exp_cells(entry):
             ", ".join(agree) if agree else "neither"]
 
 
+def _mean_se(run, name):
+    """<name> at the last save, ± its SE over the realizations (a single run: the value)."""
+    values = getattr(run, f"{name}_all")[:, -1]
+    if len(values) < 2:
+        return f"{values[0]:.4f}"
+    return f"{values.mean():.4f} ± {values.std(ddof=1) / math.sqrt(len(values)):.4f}"
+
+
 def format_table(rows, cross, factor=1.1):
-    """The markdown tables: exponents per file, then the 1D crossover."""
+    """The markdown tables: exponents per file, the front and the last values, then the 1D
+    crossover against theory."""
     lines = [
         "## Fitted exponents, y ~ t^b (least squares in log-log; ± 1 SE: the fit's for a single "
         "run, the jackknife over the realizations for an ensemble; 95% = ± 1.96 SE)",
@@ -120,22 +132,45 @@ def format_table(rows, cross, factor=1.1):
         cells = [r.name, str(r.dim), f"{r.N:g}", str(r.M), r.status,
                  f"[{lo:.3g}, {hi:.3g}]"] + _exp_cells(row["R"]) + _exp_cells(row["H"])
         lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", "R is the second-moment radius of (h - eps)_+ (front: sqrt(7) R in 1D, 2 R "
-              "in 2D); for ensembles the fits are of the ensemble means <R>, <H>.", ""]
-    lines += [f"## Crossover (1D): first time <R>(t) exceeds R(t) of N = 0 by "
-              f"{100 * (factor - 1):.0f}%", ""]
+    lines += ["", "R is the second-moment radius of (h - eps)_+ over the blister region, and "
+              "the front half its extent (2D: the radius of its area's disc); for ensembles "
+              "the fits are of the ensemble means <R>, <H>, <front>.", ""]
+    lines += ["## The blister front, and the values at the last save (mean ± SE over the "
+              "realizations)", "",
+              "| file | dim | N | M | fit window | b_front ± SE | b_front 95% | front theory "
+              "in 95% | t | <R> | <front> | <H> |", "|" + "---|" * 12]
+    for row in rows:
+        r = row["run"]
+        lo, hi = row["window"]
+        b = _exp_cells(row["front"])
+        values = [_mean_se(r, name) for name in ("R", "front", "H")]
+        lines.append("| " + " | ".join([r.name, str(r.dim), f"{r.N:g}", str(r.M),
+                                        f"[{lo:.3g}, {hi:.3g}]", b[0], b[1], b[3],
+                                        f"{r.t[-1]:.3g}"] + values) + " |")
+    lines += ["", f"## Crossover (1D): first time <R>(t) exceeds R(t) of N = 0 by "
+              f"{100 * (factor - 1):.0f}%", "",
+              "Theory: tsblister.regimes.crossover_time, where the peeling law's front equals "
+              "R_s = (N^2 V t)^(1/4) (prefactor 1, which the scaling does not fix); c is the "
+              "prefactor of R_s that puts the theory's t_x on the measured one "
+              f"(t_x ~ c^(-{frac(CROSSOVER_POWER)})).", ""]
     if not cross:
         lines.append("(no 1D runs with N > 0)")
     else:
-        lines += ["| file | N | M | t_x | <R>(t_x) | R_N=0(t_x) | front sqrt(7)<R> | note |",
-                  "|" + "---|" * 8]
+        lines += ["| file | N | M | t_x | <R>(t_x) | R_N=0(t_x) | <front>(t_x) | t_x theory | "
+                  "theory / measured | c | note |", "|" + "---|" * 11]
         for run, hit, note in cross:
+            theory = crossover_time(run.N, AREA_1D, 1, eps=run.eps)
             if hit is None:
-                cells = [run.name, f"{run.N:g}", str(run.M), note, "", "", "", ""]
+                cells = [run.name, f"{run.N:g}", str(run.M), note, "", "", "",
+                         f"{theory:.3g}", "", "", ""]
             else:
                 tc, Rc, Rc0 = hit
+                t, front = positive(run.t, run.front)
+                fc = math.exp(np.interp(math.log(tc), np.log(t), np.log(front)))
+                ratio = theory / tc
                 cells = [run.name, f"{run.N:g}", str(run.M), f"{tc:.3e}", f"{Rc:.4f}",
-                         f"{Rc0:.4f}", f"{FRONT[1] * Rc:.4f}", note]
+                         f"{Rc0:.4f}", f"{fc:.4f}", f"{theory:.3g}", f"{ratio:.0f}",
+                         f"{ratio ** (1 / CROSSOVER_POWER):.2f}", note]
             lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

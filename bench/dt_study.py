@@ -23,7 +23,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from dx_study import reached  # noqa: E402
+from dx_study import reached, same_saves  # noqa: E402
 from launch import tsblister  # noqa: E402
 from tsblister.theory import ensemble_exponent  # noqa: E402
 
@@ -82,7 +82,7 @@ def main():
         out = ROOT / args.out / f"dt{level}.h5"
         results.append((dt,) + run(dt, args.dt, counts[k], args, out))
         t, first = results[-1][1], results[0]
-        if len(t) != len(first[1]) or np.abs(t - first[1]).max() > 2 * first[0]:  # saves round
+        if not same_saves(t, first[1], first[0]):
             sys.exit(f"dt_study: {out}'s saves are not those of level {args.first_level} "
                      "(a kept level of another --t-end or -blister_nsave; not --reuse)")
     for q in args.quantity:

@@ -7,9 +7,14 @@ Prints, for each file: dx, dt, realizations, the rejected fraction, <R>, <front>
 their exponents over [1e-4, 1e-3] and [1e-3, 1e-2] (95% jackknife intervals), and each
 value's change against the first file (± the combined SE); a time or window that a
 shorter run does not reach is left blank, and so is a change at a time the first file
-does not reach.
+does not reach. A change is taken at one save time: where the two files' saves nearest a
+time differ (another -blister_nsave or -blister_t_save_first), the cell names both times
+and gives no change (R grows about 5% between saves 19% apart). An argument may join
+outputs of one grid, dt and saves with "+": their realizations, which must differ, make
+one ensemble, so a study can grow by runs of -blister_realization_first.
 
-    python bench/dx_study.py out/campaign/fig35_N8.h5 out/dx_study/dx025/dt3.h5
+    python bench/dx_study.py out/dx_study/dx05/dt3.h5 out/dx_study/dx025/dt4.h5
+    python bench/dx_study.py out/dx_study/dx025/dt4.h5 a.h5+b.h5  # b: realizations 40 to 79
 """
 
 import argparse
@@ -33,19 +38,46 @@ def reached(t, time):
     return time <= t[-1] * REACH
 
 
-def read(path):
+def same_saves(a, b, dt):
+    """Whether two runs saved at the same times, to the rounding of a save to a step <= dt."""
+    return a.shape == b.shape and np.abs(a - b).max() <= 2 * dt
+
+
+def read_one(path):
     with h5py.File(path, "r") as f:
         p, e, t = f["parameters"].attrs, f["ensemble"], f["diagnostics/t"][:]
         spacing = float(np.diff(f["grid/x"][:2])[0])
         steps = round(t[-1] / float(p["dt"]))
-        rejected = e["rejections"][:, -1].sum() / (steps * len(e["R"]))
         return {"dx": spacing, "dt": float(p["dt"]), "t": t, "M": len(e["R"]),
-                "rejected": rejected, **{q: e[q][:] for q in QUANTITIES if q in e}}
+                "realization": e["realization"][:],
+                "rejected": e["rejections"][:, -1].sum() / (steps * len(e["R"])),
+                **{q: e[q][:] for q in QUANTITIES if q in e}}
+
+
+def read(spec):
+    """One ensemble: an output, or outputs joined by "+" (the same grid, dt and saves;
+    other realizations)."""
+    paths = spec.split("+")
+    parts = [read_one(path) for path in paths]
+    first = parts[0]
+    for path, part in zip(paths[1:], parts[1:]):
+        if (part["dx"], part["dt"]) != (first["dx"], first["dt"]) \
+                or not same_saves(part["t"], first["t"], first["dt"]):
+            sys.exit(f"dx_study: {path} ran another grid, dt or saves than {paths[0]}")
+    ids = np.concatenate([part["realization"] for part in parts])
+    if len(np.unique(ids)) < len(ids):
+        sys.exit(f"dx_study: the outputs of {spec} repeat a realization")
+    M = len(ids)
+    return {**first, "M": M, "realization": ids,
+            "rejected": sum(part["rejected"] * part["M"] for part in parts) / M,
+            **{q: np.concatenate([part[q] for part in parts]) for q in QUANTITIES
+               if all(q in part for part in parts)}}
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("files", nargs="+", help="ensemble outputs, the reference first")
+    ap.add_argument("files", nargs="+",
+                    help="ensemble outputs (or outputs joined by '+'), the reference first")
     runs = [read(p) for p in ap.parse_args().files]
     for q in QUANTITIES:
         if any(q not in run for run in runs):
@@ -68,8 +100,12 @@ def main():
                     continue
                 cell = f"{mean[k]:.4f} ± {se[k]:.4f}"
                 if ref is not None and reached(ref[2], TIMES[k]):
-                    d, s = mean[k] - ref[0][k], np.hypot(se[k], ref[1][k])
-                    cell += f" ({100 * d / ref[0][k]:+.1f} ± {100 * s / ref[0][k]:.1f}%)"
+                    t_ref = ref[2][ref[3][k]]
+                    if abs(t[marks[k]] - t_ref) > 2 * max(run["dt"], ref[4]):
+                        cell += f" (at {t[marks[k]]:.3g}, the first file at {t_ref:.3g})"
+                    else:
+                        d, s = mean[k] - ref[0][k], np.hypot(se[k], ref[1][k])
+                        cell += f" ({100 * d / ref[0][k]:+.1f} ± {100 * s / ref[0][k]:.1f}%)"
                 cells.append(cell)
             for lo, hi in WINDOWS:
                 if not reached(t, hi):
@@ -77,7 +113,7 @@ def main():
                     continue
                 b, s = ensemble_exponent(t, run[q], lo, hi)
                 cells.append(f"{b:.3f} ± {1.96 * s:.3f}")
-            ref = ref or (mean, se, t)
+            ref = ref or (mean, se, t, marks, run["dt"])
             print(f"| {run['dx']:g} | {run['dt']:.4g} | {M} | {run['rejected']:.4f} | "
                   + " | ".join(cells) + " |")
 

@@ -65,7 +65,10 @@ NODES_2D, MEMBERS_2D, T_2D = 17, 8, 1e-4
 def test_the_2d_reference_draws_the_schemes_brownian_path():
     """bench/em_reference.py's own bridge, walked leaf by leaf, gives noise.face_normals'
     normals on every face of a 2D grid (x faces the cosine, y faces the sine of their lower
-    node's counter), at every sub-interval of two noise intervals."""
+    node's counter), at every sub-interval of two noise intervals: to the last bit where
+    numpy's log, cos and sin are libm's, as the compiled reference's are, and to rounding
+    where numpy takes its own AVX-512 ones (X86_V4: some normals 1 or 2 ulp apart on an AMD
+    EPYC; equal there with NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL")."""
     from em_reference import BrownianPath, faces_2d, path_leaf
     from tsblister.lattice import Lattice
     from tsblister.noise import face_normals
@@ -79,7 +82,7 @@ def test_the_2d_reference_draws_the_schemes_brownian_path():
         for pos in range(1 << level):
             path_leaf(3, 7, interval, level, pos, *path.arrays(), z)
             ref = face_normals(3, np.array([7]), interval, level, pos, lo, comp, bridge)[0]
-            np.testing.assert_array_equal(z, ref)
+            np.testing.assert_allclose(z, ref, rtol=0, atol=1e-14)  # O(1) normals
 
 
 def euler_maruyama_2d(orientation):

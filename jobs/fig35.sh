@@ -7,7 +7,7 @@
 # the dx study found converged (halving it moves <R> and <front> of N = 8 by less than 1%
 # at 1e-4, 1e-3 and 1e-2):
 #   DX=0.025 (default): 81 and 241 nodes, dt = 6.25e-8, 53 min; as dx = 0.0125 up to 1e-3
-#            (at 1e-2 within 2 SE, 40 realizations: about 7%)
+#            (at 1e-2 within 2 SE, 80 realizations: about 6%)
 #   DX=0.05: 41 and 121 nodes, dt = 1.25e-7, 15 min; at N = 8 R and the front 5% short of
 #            dx = 0.025 at 1e-3
 #   jobs/fig35.sh [--quick]        writes out/campaign/fig35_N*.h5 (OUT=... to change)

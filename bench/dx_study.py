@@ -39,7 +39,8 @@ def reached(t, time):
 
 
 def same_saves(a, b, dt):
-    """Whether two runs saved at the same times, to the rounding of a save to a step <= dt."""
+    """Whether two runs saved at the same times (arrays, or one save each), to the rounding
+    of a save to a step <= dt."""
     return a.shape == b.shape and np.abs(a - b).max() <= 2 * dt
 
 
@@ -99,13 +100,14 @@ def main():
                     cells.append("")
                     continue
                 cell = f"{mean[k]:.4f} ± {se[k]:.4f}"
-                if ref is not None and reached(ref[2], TIMES[k]):
-                    t_ref = ref[2][ref[3][k]]
-                    if abs(t[marks[k]] - t_ref) > 2 * max(run["dt"], ref[4]):
+                if ref is not None and reached(ref["run"]["t"], TIMES[k]):
+                    t_ref = ref["run"]["t"][ref["marks"][k]]
+                    if not same_saves(t[marks[k]], t_ref, max(run["dt"], ref["run"]["dt"])):
                         cell += f" (at {t[marks[k]]:.3g}, the first file at {t_ref:.3g})"
                     else:
-                        d, s = mean[k] - ref[0][k], np.hypot(se[k], ref[1][k])
-                        cell += f" ({100 * d / ref[0][k]:+.1f} ± {100 * s / ref[0][k]:.1f}%)"
+                        r = ref["mean"][k]
+                        d, s = mean[k] - r, np.hypot(se[k], ref["se"][k])
+                        cell += f" ({100 * d / r:+.1f} ± {100 * s / r:.1f}%)"
                 cells.append(cell)
             for lo, hi in WINDOWS:
                 if not reached(t, hi):
@@ -113,7 +115,7 @@ def main():
                     continue
                 b, s = ensemble_exponent(t, run[q], lo, hi)
                 cells.append(f"{b:.3f} ± {1.96 * s:.3f}")
-            ref = ref or (mean, se, t, marks, run["dt"])
+            ref = ref or {"run": run, "mean": mean, "se": se, "marks": marks}
             print(f"| {run['dx']:g} | {run['dt']:.4g} | {M} | {run['rejected']:.4f} | "
                   + " | ".join(cells) + " |")
 
